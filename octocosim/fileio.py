@@ -1,0 +1,179 @@
+"""Reading validated YAML files and writing results atomically.
+
+Validation uses pydantic models; :func:`load_yaml_model` turns every
+validation problem into one line naming the file, the field, the value and
+what is allowed, and raises them all at once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator, TypeVar
+
+import yaml
+
+from .errors import InputFileError
+
+__all__ = ["load_yaml_model", "format_validation_errors", "atomic_write", "write_json_atomic"]
+
+T = TypeVar("T")
+
+
+def _loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def format_validation_errors(path: str | os.PathLike, exc: Any) -> list[str]:
+    """One line per problem of a pydantic ``ValidationError``.
+
+    Parameters
+    ----------
+    path : path-like
+        The file the data came from, named in each line.
+    exc : pydantic.ValidationError
+        The error to format.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> import pydantic
+    >>> class M(pydantic.BaseModel):
+    ...     model_config = pydantic.ConfigDict(extra="forbid")
+    ...     mass: pydantic.PositiveFloat
+    >>> try:
+    ...     M.model_validate({"mass": -1, "colour": "red"})
+    ... except pydantic.ValidationError as e:
+    ...     for line in format_validation_errors("arm.yaml", e):
+    ...         print(line)
+    arm.yaml: mass: got -1: Input should be greater than 0
+    arm.yaml: colour: got 'red': unknown field (not allowed here)
+    """
+    lines = []
+    for err in exc.errors(include_url=False):
+        field = _loc(err.get("loc", ()))
+        kind = err.get("type", "")
+        if kind == "missing":
+            lines.append(f"{path}: {field}: missing required field")
+            continue
+        msg = err.get("msg", "invalid")
+        if kind == "extra_forbidden":
+            msg = "unknown field (not allowed here)"
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        value = err.get("input")
+        lines.append(f"{path}: {field}: got {value!r}: {msg}")
+    return lines
+
+
+def load_yaml_model(path: str | os.PathLike, model: type[T], error: type[InputFileError] = InputFileError,
+                    overrides: dict | None = None) -> T:
+    """Load a YAML file and validate it with a pydantic model.
+
+    Parameters
+    ----------
+    path : path-like
+        YAML file to read.
+    model : pydantic model class
+        Schema to validate against.
+    error : subclass of InputFileError
+        Exception class raised with the list of problems.
+    overrides : dict, optional
+        Top-level keys that replace those read from the file.
+
+    Returns
+    -------
+    instance of `model`
+
+    Raises
+    ------
+    InputFileError
+        (or `error`) listing every problem found, one per line.
+    """
+    import pydantic
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise error([f"{path}: file not found"]) from None
+    except OSError as e:
+        raise error([f"{path}: cannot read: {e.strerror}"]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        raise error([f"{path}: not valid YAML{where}: {getattr(e, 'problem', e)}"]) from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise error([f"{path}: (top level): got {type(data).__name__}: expected a mapping of fields"])
+    if overrides:
+        data = {**data, **overrides}
+    try:
+        return model.model_validate(data, context={"path": str(path)})
+    except pydantic.ValidationError as e:
+        raise error(format_validation_errors(path, e)) from None
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
+    """Open a temporary file beside `path` and move it into place on success.
+
+    Nothing is left at `path` if the block raises (or is interrupted).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_write(d / "a.txt") as f:
+    ...     _ = f.write("hello")
+    >>> (d / "a.txt").read_text()
+    'hello'
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
+    """Write `data` as indented JSON, atomically; returns the path."""
+    with atomic_write(path) as f:
+        json.dump(data, f, indent=2, default=_json_default)
+        f.write("\n")
+    return Path(path)
+
+
+def _json_default(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
