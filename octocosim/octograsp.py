@@ -1,0 +1,284 @@
+"""The Octograsp sequence (paper Section 2): references for the joints, one joint at a time.
+
+From an initial configuration the arm straightens, then sweeps one joint
+at a time from the base outwards (paper Figure 2b, Figure 1b stages A-D):
+each joint moves towards its limit until the model-reference detector sees
+contact, holds, and the next distal joint moves.  After the tip joint the
+end configuration is recorded and the arm unwinds.  Attempt ``k`` at a base
+position stops the base joint ``k * back_amount`` short of where the first
+attempt's base joint met the object (the *multiple orientations* method);
+after the attempts at one position the base moves to the next (the
+*multiple positions* method), which the runner carries out.
+
+The sequence sees only what the arm's own sensors give (joint angles and
+rates); it never looks at the object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+__all__ = ["Detection", "SweepRecord", "ContactDetector", "OctograspSequence", "smooth_sweep", "min_jerk"]
+
+
+def min_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float):
+    """Minimum-jerk move from `q0` to `q1`: position, velocity, acceleration at time `t`.
+
+    Examples
+    --------
+    >>> p, v, a = min_jerk(np.array([0.0]), np.array([1.0]), 2.0, 1.0)
+    >>> float(p[0]), float(v[0]), float(a[0])
+    (0.5, 0.9375, 0.0)
+    """
+    tau = min(max(t / duration, 0.0), 1.0)
+    s = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+    ds = 30 * tau ** 2 * (1 - tau) ** 2 / duration
+    dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration ** 2
+    if t >= duration:
+        ds = dds = 0.0
+    d = q1 - q0
+    return q0 + s * d, ds * d, dds * d
+
+
+def smooth_sweep(distance: float, speed: float, ramp: float):
+    """Profile of a sweep over `distance` at `speed` with smooth speed-up and slow-down.
+
+    Speed follows a cubic smoothstep over `ramp` seconds at each end, so the
+    acceleration is continuous.  Returns ``(duration, f)`` where ``f(t)``
+    gives distance, speed and acceleration at time `t`.
+
+    Examples
+    --------
+    >>> T, f = smooth_sweep(1.0, 0.5, 0.2)
+    >>> round(T, 6), [round(float(x), 6) for x in f(T)]
+    (2.2, [1.0, 0.0, 0.0])
+    >>> [round(float(x), 6) for x in f(1.1)]
+    [0.5, 0.5, 0.0]
+    """
+    sign = 1.0 if distance >= 0 else -1.0
+    D = abs(distance)
+    if D <= speed * ramp:
+        speed = D / ramp if ramp > 0 else 0.0
+    T = (D / speed if speed > 0 else 0.0) + ramp
+
+    def ramp_up(t):
+        tau = t / ramp
+        return (speed * ramp * (tau ** 3 - 0.5 * tau ** 4), speed * (3 * tau ** 2 - 2 * tau ** 3),
+                speed / ramp * (6 * tau - 6 * tau ** 2))
+
+    def f(t):
+        t = min(max(t, 0.0), T)
+        if t < ramp:
+            p, v, a = ramp_up(t)
+        elif t > T - ramp:
+            p, v, a = ramp_up(T - t)
+            p, a = D - p, -a
+        else:
+            p, v, a = speed * ramp / 2 + speed * (t - ramp), speed, 0.0
+        return sign * p, sign * v, sign * a
+
+    return T, f
+
+
+@dataclass
+class Detection:
+    """A contact declared by the detector."""
+
+    t: float
+    position: int
+    attempt: int
+    joint: int  # 1-based
+    q: list[float]
+    error: float
+
+
+@dataclass
+class SweepRecord:
+    """One joint's sweep: when it ran and how it ended."""
+
+    position: int
+    attempt: int
+    joint: int  # 1-based
+    t_start: float
+    t_end: float = float("nan")
+    ended_by: str = "running"  # 'contact', 'limit' or 'target'
+    q_end: float = float("nan")
+
+
+class ContactDetector:
+    """Model-reference contact detection (paper Section 2.1).
+
+    The reference model is the controlled arm's free response, which tracks
+    the reference closely; a joint whose error ``|q_ref - q|`` stays above
+    its threshold for ``hold_steps`` consecutive control steps is in contact.
+
+    Examples
+    --------
+    >>> d = ContactDetector(np.array([0.01, 0.01]), hold_steps=2)
+    >>> [d.update(1, 0.02) for _ in range(3)]
+    [False, True, True]
+    """
+
+    def __init__(self, thresholds: np.ndarray, hold_steps: int = 3):
+        self.thresholds = np.asarray(thresholds, dtype=float)
+        self.hold_steps = int(hold_steps)
+        self._count = 0
+
+    def reset(self) -> None:
+        self._count = 0
+
+    def update(self, joint: int, error: float) -> bool:
+        """Feed the moving joint's (0-based) error; True once contact is declared."""
+        if abs(error) > self.thresholds[joint]:
+            self._count += 1
+        else:
+            self._count = 0
+        return self._count >= self.hold_steps
+
+
+@dataclass
+class _Move:
+    kind: str  # 'straighten', 'sweep', 'settle', 'unwind', 'done'
+    t0: float
+    duration: float = 0.0
+    joint: int = -1
+    q_from: Optional[np.ndarray] = None
+    q_to: Optional[np.ndarray] = None
+    profile: object = None
+
+
+@dataclass
+class OctograspSequence:
+    """State machine producing joint references for one base position at a time.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    config : octocosim.scenario.SequenceConfig
+    detector : ContactDetector
+    sweep_limit : array
+        Largest angle each joint sweeps to (rad).
+    """
+
+    n: int
+    config: object
+    detector: ContactDetector
+    sweep_limit: np.ndarray
+    detections: list = field(default_factory=list)
+    sweeps: list = field(default_factory=list)
+    position: int = 0
+    attempt: int = 0
+    event: Optional[str] = None
+
+    def __post_init__(self):
+        self.sweep_limit = np.asarray(self.sweep_limit, dtype=float)
+        self._base_contact: Optional[float] = None
+        self._move: Optional[_Move] = None
+        self.q_ref = np.zeros(self.n)
+        self.qd_ref = np.zeros(self.n)
+        self.qdd_ref = np.zeros(self.n)
+
+    # -- phases -------------------------------------------------------------
+    @property
+    def phase(self) -> str:
+        return self._move.kind if self._move else "idle"
+
+    @property
+    def moving_joint(self) -> int:
+        """0-based index of the sweeping joint, -1 outside a sweep."""
+        m = self._move
+        return m.joint if m is not None and m.kind == "sweep" else -1
+
+    def start_position(self, t: float, q: np.ndarray, position: int) -> None:
+        """Begin a base position: straighten from the measured configuration `q`."""
+        self.position = position
+        self.attempt = 0
+        self._base_contact = None
+        self.q_ref = np.array(q, dtype=float)
+        self._start_joint_move("straighten", t, np.zeros(self.n))
+
+    def _start_joint_move(self, kind: str, t: float, target: np.ndarray) -> None:
+        span = float(np.max(np.abs(target - self.q_ref))) if self.n else 0.0
+        # A minimum-jerk move peaks at 1.875 times its mean speed.
+        duration = max(1.875 * span / self.config.joint_speed, 0.3)
+        self._move = _Move(kind, t, duration, q_from=self.q_ref.copy(), q_to=target.copy())
+
+    def _start_settle(self, t: float, then: str) -> None:
+        self.qd_ref[:] = 0.0
+        self.qdd_ref[:] = 0.0
+        self._move = _Move("settle", t, self.config.settle_time, profile=then)
+
+    def _start_sweep(self, t: float, joint: int) -> None:
+        limit = self.sweep_limit[joint]
+        if joint == 0 and self.attempt > 0:
+            reach = self._base_contact if self._base_contact is not None else limit
+            limit = min(limit, reach - self.attempt * self.config.back_amount)
+        distance = limit - self.q_ref[joint]
+        duration, profile = smooth_sweep(distance, self.config.joint_speed, self.config.ramp_time)
+        self._move = _Move("sweep", t, duration, joint=joint, q_from=self.q_ref.copy(), profile=profile)
+        self.detector.reset()
+        self.sweeps.append(SweepRecord(self.position, self.attempt, joint + 1, t))
+
+    # -- the step -------------------------------------------------------------
+    def step(self, t: float, q: np.ndarray):
+        """References at time `t` given the measured joint angles `q`.
+
+        Returns ``(q_ref, qd_ref, qdd_ref)``.  Sets :attr:`event` to
+        ``'attempt_done'`` when an end configuration is ready to record and to
+        ``'position_done'`` when the attempts at this base position are over.
+        """
+        self.event = None
+        m = self._move
+        if m is None or m.kind == "done":
+            return self.q_ref, self.qd_ref, self.qdd_ref
+        tl = t - m.t0
+        if m.kind in ("straighten", "unwind"):
+            self.q_ref, self.qd_ref, self.qdd_ref = min_jerk(m.q_from, m.q_to, m.duration, tl)
+            if tl >= m.duration:
+                self._start_settle(t, "sweep0" if m.kind == "straighten" else "next_attempt")
+        elif m.kind == "settle":
+            if tl >= m.duration:
+                self._after_settle(t, m.profile)
+        elif m.kind == "sweep":
+            j = m.joint
+            p, v, a = m.profile(tl)
+            self.q_ref[j] = m.q_from[j] + p
+            self.qd_ref[j] = v
+            self.qdd_ref[j] = a
+            rec = self.sweeps[-1]
+            if self.detector.update(j, self.q_ref[j] - q[j]):
+                self.detections.append(Detection(t, self.position, self.attempt, j + 1,
+                                                 [float(x) for x in q], float(self.q_ref[j] - q[j])))
+                self.q_ref[j] = q[j]
+                rec.ended_by = "contact"
+                if j == 0 and self.attempt == 0:
+                    self._base_contact = float(q[j])
+                self._end_sweep(t, rec, q[j])
+            elif tl >= m.duration:
+                rec.ended_by = "limit"
+                self._end_sweep(t, rec, self.q_ref[j])
+        return self.q_ref, self.qd_ref, self.qdd_ref
+
+    def _end_sweep(self, t: float, rec: SweepRecord, q_end: float) -> None:
+        rec.t_end = t
+        rec.q_end = float(q_end)
+        j = self._move.joint
+        self._start_settle(t, f"sweep{j + 1}" if j + 1 < self.n else "record")
+
+    def _after_settle(self, t: float, then: str) -> None:
+        if then.startswith("sweep"):
+            self._start_sweep(t, int(then[5:]))
+        elif then == "record":
+            self.event = "attempt_done"
+            self._start_joint_move("unwind", t, np.zeros(self.n))
+        elif then == "next_attempt":
+            self.attempt += 1
+            if self.attempt >= self.config.attempts_per_position:
+                self._move = _Move("done", t)
+                self.event = "position_done"
+            else:
+                self._start_sweep(t, 0)

@@ -1,0 +1,257 @@
+"""Scenario files: what to simulate, validated before anything runs.
+
+A scenario names an arm and an object model file (paths relative to the
+scenario file), places them, and sets the co-simulation, controller,
+Octograsp sequence and inverse-convex-hull options.  Unknown keys are
+rejected; every problem is reported at once, one line each, naming the
+file, the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Literal, Optional, Union
+
+from pydantic import (BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, PrivateAttr,
+                      ValidationInfo, field_validator, model_validator)
+
+from .errors import ScenarioError
+from .fileio import load_yaml_model
+
+__all__ = [
+    "Scenario",
+    "SequenceConfig",
+    "ControllerConfig",
+    "DetectionConfig",
+    "HullConfig",
+    "SimulationConfig",
+    "load_scenario",
+    "scenario_schema",
+    "schema_cli",
+]
+
+Pose = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SimulationConfig(_Strict):
+    """How the arm and object FMUs are coupled and stepped."""
+
+    mode: Literal["gauss-seidel", "jacobi", "model-exchange"] = Field(
+        "gauss-seidel", description="coupling: co-simulation Gauss-Seidel or Jacobi, or one ODE of ME FMUs")
+    order: tuple[Literal["arm", "object"], Literal["arm", "object"]] = Field(
+        ("arm", "object"), description="Gauss-Seidel order of the two FMUs")
+    fmi_version: Literal[2, 3] = Field(2, description="FMI version of the FMUs built")
+    step: PositiveFloat = Field(0.001, le=0.01, description="communication and control step, s")
+    max_time: PositiveFloat = Field(600.0, description="simulated time after which the run is stopped, s")
+    record_every: PositiveInt = Field(10, description="trajectory.csv keeps every this many steps")
+    me_rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="model-exchange mode: solver relative tolerance")
+
+    @model_validator(mode="after")
+    def _order_distinct(self):
+        if self.order[0] == self.order[1]:
+            raise ValueError(f"order must name arm and object once each, got {list(self.order)}")
+        return self
+
+
+class DetectionConfig(_Strict):
+    """Contact detection by model reference (paper Section 2.1).
+
+    A contact is declared when a moving joint's error between the reference
+    response and the measured angle exceeds ``threshold``.  With
+    ``threshold: auto`` it is ``margin`` times the largest error seen in a
+    free-motion calibration sweep, plus ``floor``.
+    """
+
+    threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad, or 'auto'")
+    margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
+    floor: NonNegativeFloat = Field(0.002, description="rad added to the auto threshold")
+    hold_steps: PositiveInt = Field(3, description="consecutive steps over threshold before a contact counts")
+
+
+class ControllerConfig(_Strict):
+    """Feed-forward RNE, joint-based impedance and torque PID (paper Sections 2, 5)."""
+
+    tip_stiffness: PositiveFloat = Field(20.0, description="equivalent stiffness at the arm tip, N/m")
+    damping_ratio: PositiveFloat = Field(1.0, description="impedance damping ratio")
+    torque_kp: NonNegativeFloat = Field(2.0, description="torque PID proportional gain, 1")
+    torque_ki: NonNegativeFloat = Field(40.0, description="torque PID integral gain, 1/s")
+    torque_kd: NonNegativeFloat = Field(0.0, description="torque PID derivative gain, s")
+    feed_forward: bool = Field(True, description="add the RNE computed torque of the reference")
+
+
+class SequenceConfig(_Strict):
+    """The Octograsp sequence: attempts, back amount, base positions (paper Section 2.1)."""
+
+    positions: PositiveInt = Field(2, le=16, description="number of base positions")
+    position_angle: float = Field(math.pi, description="rotation between base positions about the object estimate, rad")
+    attempts_per_position: PositiveInt = Field(4, le=20)
+    back_amount: NonNegativeFloat = Field(0.1, description="base-joint restriction per attempt, rad")
+    joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
+    ramp_time: PositiveFloat = Field(0.2, description="time to reach joint_speed, s")
+    settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
+    initial_amplitude: NonNegativeFloat = Field(0.3, le=1.5, description="random initial joint angles in [-a, 0], rad")
+    sweep_limit: Optional[float] = Field(None, description="largest angle a joint sweeps to, rad (default: q_max)")
+    base_position_error: Pose = Field((0.0, 0.0, 0.0), description="injected error of each repositioning (x, y, heading)")
+    seed: int = Field(1, description="random seed of the initial configurations")
+
+
+class HullConfig(_Strict):
+    """Inverse convex hull of the discretised end configurations (paper Section 3)."""
+
+    a_exp: Union[PositiveFloat, Literal["auto"]] = Field(0.05, description="distance inversion exponent")
+    points_per_link: PositiveInt = Field(100, le=10000)
+
+
+class Scenario(_Strict):
+    """A whole experiment.  Load with :func:`load_scenario`."""
+
+    name: str = Field(..., min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    arm: Path = Field(..., description="arm model file, relative to the scenario file")
+    object: Path = Field(..., description="object model file, relative to the scenario file")
+    base_pose: Pose = Field((0.0, 0.0, 0.0), description="first base position (x m, y m, heading rad)")
+    object_pose: Pose = Field(..., description="object's initial pose (x m, y m, heading rad)")
+    simulation: SimulationConfig = SimulationConfig()
+    controller: ControllerConfig = ControllerConfig()
+    detection: DetectionConfig = DetectionConfig()
+    sequence: SequenceConfig = SequenceConfig()
+    hull: HullConfig = HullConfig()
+    _source: Optional[Path] = PrivateAttr(None)
+
+    @field_validator("base_pose", "object_pose")
+    @classmethod
+    def _finite_pose(cls, v):
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError("pose values must be finite numbers")
+        return v
+
+    @model_validator(mode="after")
+    def _files_exist(self, info: ValidationInfo):
+        path = (info.context or {}).get("path")
+        self._source = Path(path) if path else None
+        base = self.base_dir
+        for k in ("arm", "object"):
+            if not (base / getattr(self, k)).is_file():
+                raise ValueError(f"{k} file {str(getattr(self, k))!r} not found (paths are relative to {base})")
+        return self
+
+    @property
+    def source(self) -> Optional[Path]:
+        """The file this scenario was loaded from, if any."""
+        return self._source
+
+    @property
+    def base_dir(self) -> Path:
+        return self._source.parent if self._source else Path(".")
+
+    def resolve(self, field: str) -> Path:
+        """Absolute path of the ``arm`` or ``object`` file."""
+        return (self.base_dir / getattr(self, field)).resolve()
+
+    def with_changes(self, **overrides) -> "Scenario":
+        """A re-validated copy with dotted-key `overrides` applied."""
+        data = _merge(self.model_dump(mode="json"), _nest(overrides))
+        return _validate(data, self._source)
+
+
+def _nest(overrides: dict) -> dict:
+    nested: dict = {}
+    for key, value in overrides.items():
+        node = nested
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return nested
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _validate(data: dict, source: Optional[Path]) -> Scenario:
+    import pydantic
+
+    from .fileio import format_validation_errors
+
+    try:
+        return Scenario.model_validate(data, context={"path": str(source) if source else None})
+    except pydantic.ValidationError as e:
+        raise ScenarioError(format_validation_errors(source or "<scenario>", e)) from None
+
+
+def load_scenario(path, overrides: dict | None = None) -> Scenario:
+    """Load and validate a scenario file.
+
+    Parameters
+    ----------
+    path : path-like
+        Scenario YAML file.
+    overrides : dict, optional
+        Fields replaced before validation; dotted keys reach into sections,
+        e.g. ``{"sequence.attempts_per_position": 1}``.
+
+    Raises
+    ------
+    ScenarioError
+        Listing every problem, one line each.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "arm.yaml").write_text("x: 1"); _ = (d / "obj.yaml").write_text("x: 1")
+    >>> _ = (d / "s.yaml").write_text("name: s\\narm: arm.yaml\\nobject: obj.yaml\\n"
+    ...                               "object_pose: [0.2, 0.1, 0]\\nsequence: {back_amount: -1}\\n")
+    >>> try:
+    ...     load_scenario(d / "s.yaml")
+    ... except ScenarioError as e:
+    ...     print(str(e).split(": ", 1)[1])
+    sequence.back_amount: got -1: Input should be greater than or equal to 0
+    """
+    scenario = load_yaml_model(path, Scenario, error=ScenarioError)
+    if overrides:
+        scenario = scenario.with_changes(**overrides)
+    return scenario
+
+
+def scenario_schema() -> dict:
+    """JSON Schema of scenario files, for editors.
+
+    Examples
+    --------
+    >>> s = scenario_schema()
+    >>> s["additionalProperties"], "sequence" in s["properties"]
+    (False, True)
+    """
+    schema = Scenario.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "octocosim scenario"
+    return schema
+
+
+def schema_cli(args) -> int:
+    """``octocosim schema``: print or write the JSON Schema."""
+    text = json.dumps(scenario_schema(), indent=2) + "\n"
+    if args.output:
+        from .fileio import atomic_write
+
+        with atomic_write(args.output) as f:
+            f.write(text)
+        print(f"wrote {args.output}")
+    else:
+        sys.stdout.write(text)
+    return 0
