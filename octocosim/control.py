@@ -39,7 +39,7 @@ def tip_to_joint_stiffness(k_tip: float, lever: float | np.ndarray) -> float | n
 
     Examples
     --------
-    >>> tip_to_joint_stiffness(20.0, 0.1)
+    >>> round(tip_to_joint_stiffness(20.0, 0.1), 12)
     0.2
     >>> joint_to_tip_stiffness(tip_to_joint_stiffness(20.0, 0.4), 0.4)
     20.0

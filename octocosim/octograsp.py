@@ -53,7 +53,7 @@ def smooth_sweep(distance: float, speed: float, ramp: float):
     Examples
     --------
     >>> T, f = smooth_sweep(1.0, 0.5, 0.2)
-    >>> round(T, 6), [round(float(x), 6) for x in f(T)]
+    >>> round(T, 6), [round(float(x), 6) + 0.0 for x in f(T)]
     (2.2, [1.0, 0.0, 0.0])
     >>> [round(float(x), 6) for x in f(1.1)]
     [0.5, 0.5, 0.0]
