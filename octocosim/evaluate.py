@@ -1,2 +1,180 @@
-"""(being written)"""
-__all__: list[str] = []
+"""How good is a model of an object?  Paper equation (6) and relatives.
+
+``Err = 100 (A_gen + A_orig - 2 A_int) / A_orig``, the symmetric
+difference as a percentage of the actual area.  The paper approximated
+the intersection on a grid; here shapely computes it exactly.  The 3-D
+counterpart compares convex polyhedra, intersected exactly as half-spaces
+(scipy's ``HalfspaceIntersection``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import GeometryError
+
+__all__ = ["area_error", "intersection_over_union", "volume_error", "volume_intersection_over_union",
+           "convex_volume_intersection"]
+
+
+def _polygon(shape, what: str):
+    from shapely import Polygon
+    from shapely.geometry.base import BaseGeometry
+
+    from .hull import HullResult
+
+    if isinstance(shape, HullResult):
+        if shape.polygon is None:
+            raise GeometryError(f"{what}: a {shape.dim}-D HullResult has no polygon; use volume_error")
+        shape = shape.polygon
+    elif not isinstance(shape, BaseGeometry):
+        coords = np.asarray(shape, dtype=float)
+        if coords.ndim != 2 or coords.shape[1] != 2 or len(coords) < 3:
+            raise GeometryError(f"{what}: got an array of shape {coords.shape}: expected polygon vertices (n >= 3, 2)")
+        shape = Polygon(coords)
+    if shape.is_empty or not shape.is_valid:
+        raise GeometryError(f"{what}: not a valid, non-empty polygon")
+    if shape.area <= 0:
+        raise GeometryError(f"{what}: has zero area")
+    return shape
+
+
+def area_error(generated, actual) -> float:
+    """Paper equation (6): percentage area error of a model, 0 is perfect.
+
+    Parameters
+    ----------
+    generated, actual : shapely geometry, HullResult (2-D) or (n, 2) vertices
+
+    Returns
+    -------
+    float
+        ``100 (A_gen + A_orig - 2 A_int) / A_orig``, with the intersection
+        computed exactly.  Can exceed 100.
+
+    Examples
+    --------
+    >>> from shapely import box
+    >>> area_error(box(0, 0, 1, 1), box(0, 0, 2, 1))
+    50.0
+    >>> area_error(box(1, 0, 3, 1), box(0, 0, 2, 1))
+    100.0
+    """
+    gen = _polygon(generated, "generated")
+    act = _polygon(actual, "actual")
+    inter = gen.intersection(act).area
+    return float(100.0 * (gen.area + act.area - 2.0 * inter) / act.area)
+
+
+def intersection_over_union(generated, actual) -> float:
+    """Area of intersection over area of union (1 is perfect, 0 disjoint).
+
+    Examples
+    --------
+    >>> from shapely import box
+    >>> intersection_over_union(box(0, 0, 1, 1), box(0, 0, 2, 1))
+    0.5
+    """
+    gen = _polygon(generated, "generated")
+    act = _polygon(actual, "actual")
+    return float(gen.intersection(act).area / gen.union(act).area)
+
+
+def _convex(shape, what: str):
+    """A convex polyhedron as (ConvexHull, its vertex points)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from .hull import HullResult
+
+    if isinstance(shape, ConvexHull):
+        return shape
+    pts = shape.points if isinstance(shape, HullResult) else np.asarray(shape, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) <= pts.shape[1] or not np.all(np.isfinite(pts)):
+        raise GeometryError(f"{what}: got {pts.shape} points: need more than d finite points in d-D")
+    try:
+        return ConvexHull(pts)
+    except QhullError:
+        raise GeometryError(f"{what}: the points span no full-dimensional polyhedron") from None
+
+
+def _interior_point(halfspaces: np.ndarray):
+    """Chebyshev centre of {x : A x + b <= 0} and its radius (linear program)."""
+    from scipy.optimize import linprog
+
+    a, b = halfspaces[:, :-1], halfspaces[:, -1]
+    norm = np.linalg.norm(a, axis=1)
+    d = a.shape[1]
+    c = np.zeros(d + 1)
+    c[-1] = -1.0
+    res = linprog(c, A_ub=np.column_stack([a, norm]), b_ub=-b, bounds=[(None, None)] * d + [(0, None)],
+                  method="highs")
+    if res.status != 0:  # pragma: no cover - bounded by construction
+        return None, 0.0
+    return res.x[:-1], float(res.x[-1])
+
+
+def convex_volume_intersection(first, second) -> float:
+    """Volume of the intersection of two convex polyhedra (exact, half-spaces).
+
+    Parameters
+    ----------
+    first, second : (n, d) points, scipy ConvexHull or HullResult
+        Each is taken as the convex hull of its points (a HullResult by its
+        chosen points).
+
+    Examples
+    --------
+    >>> import itertools
+    >>> cube = np.array(list(itertools.product([0, 1], repeat=3)), float)
+    >>> round(convex_volume_intersection(cube, cube + 0.5), 6)
+    0.125
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+    h1, h2 = _convex(first, "first"), _convex(second, "second")
+    if h1.points.shape[1] != h2.points.shape[1]:
+        raise GeometryError("first, second: differ in dimension")
+    halfspaces = np.vstack([h1.equations, h2.equations])
+    centre, radius = _interior_point(halfspaces)
+    scale = max(np.ptp(h1.points, axis=0).max(), np.ptp(h2.points, axis=0).max())
+    if centre is None or radius <= 1e-12 * scale:
+        return 0.0  # disjoint, or touching only
+    try:
+        verts = HalfspaceIntersection(halfspaces, centre).intersections
+        return float(ConvexHull(verts).volume)
+    except QhullError:  # pragma: no cover - intersection thinner than Qhull resolves
+        return 0.0
+
+
+def volume_error(generated, actual) -> float:
+    """3-D (n-D) counterpart of equation (6) for convex polyhedra, in percent.
+
+    ``100 (V_gen + V_orig - 2 V_int) / V_orig``.  Both arguments are taken
+    as convex hulls of their points; a HullResult by the convex hull of its
+    chosen points (its own facets may be slightly non-convex).
+
+    Examples
+    --------
+    >>> import itertools
+    >>> cube = np.array(list(itertools.product([0, 1], repeat=3)), float)
+    >>> volume_error(cube * [1, 1, 0.5], cube)
+    50.0
+    """
+    gen, act = _convex(generated, "generated"), _convex(actual, "actual")
+    inter = convex_volume_intersection(gen, act)
+    return float(100.0 * (gen.volume + act.volume - 2.0 * inter) / act.volume)
+
+
+def volume_intersection_over_union(generated, actual) -> float:
+    """Volume of intersection over volume of union of two convex polyhedra.
+
+    Examples
+    --------
+    >>> import itertools
+    >>> cube = np.array(list(itertools.product([0, 1], repeat=3)), float)
+    >>> round(volume_intersection_over_union(cube * [1, 1, 0.5], cube), 6)
+    0.5
+    """
+    gen, act = _convex(generated, "generated"), _convex(actual, "actual")
+    inter = convex_volume_intersection(gen, act)
+    return float(inter / (gen.volume + act.volume - inter))
