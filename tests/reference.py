@@ -5,3 +5,47 @@ geometry, or independent libraries (Pinocchio, shapely).
 """
 
 from __future__ import annotations
+
+
+# --- Arm dynamics oracle: the same planar chain built in Pinocchio -------------------------------
+
+
+def pinocchio_chain(spec, base_pose=(0.0, 0.0, 0.0), gravity=(0.0, 0.0)):
+    """A Pinocchio model of the planar arm `spec` (revolute-Z joints, gravity in the plane).
+
+    Joint 1 sits at the base pose; joint i+1 sits ``length[i]`` along link i's x axis.  Each body's
+    centre of mass is ``com[i]`` along x with planar (z) inertia ``inertia[i]`` about it; the
+    out-of-plane inertias are arbitrary and do not enter planar motion.
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    model = pin.Model()
+    parent = 0
+    bx, by, bh = base_pose
+    c, s = np.cos(bh), np.sin(bh)
+    placement = pin.SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([bx, by, 0.0]))
+    for i, link in enumerate(spec.links):
+        jid = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i + 1}")
+        inertia = np.diag([link.inertia, link.inertia, link.inertia])
+        model.appendBodyToJoint(jid, pin.Inertia(link.mass, np.array([link.com, 0.0, 0.0]), inertia),
+                                pin.SE3.Identity())
+        parent = jid
+        placement = pin.SE3(np.eye(3), np.array([link.length, 0.0, 0.0]))
+    model.gravity = pin.Motion(np.array([gravity[0], gravity[1], 0.0, 0.0, 0.0, 0.0]))
+    return model
+
+
+def pinocchio_external_forces(model, data, q, f_ext):
+    """Pinocchio's per-joint local-frame forces for world point forces ``f_ext`` (n x 4 rows fx, fy, px, py)."""
+    import numpy as np
+    import pinocchio as pin
+
+    pin.forwardKinematics(model, data, q)
+    forces = [pin.Force.Zero() for _ in range(model.njoints)]
+    for i, (fx, fy, px, py) in enumerate(np.asarray(f_ext, dtype=float)):
+        frame = data.oMi[i + 1]
+        f_local = frame.rotation.T @ np.array([fx, fy, 0.0])
+        r_local = frame.rotation.T @ (np.array([px, py, 0.0]) - frame.translation)
+        forces[i + 1] = pin.Force(f_local, np.cross(r_local, f_local))
+    return forces
