@@ -63,7 +63,8 @@ def area_error(generated, actual) -> float:
     gen = _polygon(generated, "generated")
     act = _polygon(actual, "actual")
     inter = gen.intersection(act).area
-    return float(100.0 * (gen.area + act.area - 2.0 * inter) / act.area)
+    # max(): identical shapes can give -1e-15 from rounding
+    return max(0.0, float(100.0 * (gen.area + act.area - 2.0 * inter) / act.area))
 
 
 def intersection_over_union(generated, actual) -> float:
@@ -162,7 +163,7 @@ def volume_error(generated, actual) -> float:
     """
     gen, act = _convex(generated, "generated"), _convex(actual, "actual")
     inter = convex_volume_intersection(gen, act)
-    return float(100.0 * (gen.volume + act.volume - 2.0 * inter) / act.volume)
+    return max(0.0, float(100.0 * (gen.volume + act.volume - 2.0 * inter) / act.volume))
 
 
 def volume_intersection_over_union(generated, actual) -> float:

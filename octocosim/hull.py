@@ -338,19 +338,27 @@ def inverse_convex_hull(points, a_exp: float | str = 0.05, origin=None) -> HullR
 
 
 def choose_a_exp(points, origin=None, candidates: Sequence[float] = AUTO_A_EXP_CANDIDATES,
-                 tolerance: float = 0.005) -> HullResult:
+                 tolerance: float = 0.04) -> HullResult:
     """Pick ``a_exp`` for a point set: the smallest giving a convex model.
 
     Criterion.  The objects grasped are taken to be convex (the paper notes
-    that concave ones are smoothed over anyway).  The model's vertices lie
-    on the object's boundary only if they are true contacts; with perfect
-    contact information the model is then convex for every ``a_exp``, and
-    smaller ``a_exp`` only rounds the corners less.  Outer link points that
-    get onto the model show up as spikes, i.e. as a concave model.  So the
-    candidates are tried from the smallest up, and the first one whose
-    *convexity deficit* ``1 - measure / measure(convex hull of the model)``
-    is at most `tolerance` is chosen; if none is, the candidate with the
-    smallest deficit.
+    that concave ones are smoothed over anyway).  With perfect contact
+    information the model's vertices lie on the object's boundary, so the
+    model is convex for every ``a_exp`` and a smaller ``a_exp`` only rounds
+    the corners less.  Outer link points that get onto the model (small
+    ``a_exp``, sparse contacts) show up as spikes, i.e. a markedly concave
+    model.  So the candidates are tried from the smallest up and the first
+    whose *convexity deficit* ``1 - measure / measure(convex hull of the
+    model)`` is at most `tolerance` is chosen (else the one with the
+    smallest deficit).  The default 4 % tolerates the shallow notches that
+    links touching at single points leave between contacts.
+
+    Measured on 20 random link sets per case (``random_links``, 10 points
+    per link): against the fixed 0.05 it lowers the mean error a lot with
+    sparse contacts on the square and pentagon (15 links of 0.8: 24 % to
+    14 %, 19 % to 12 %), is about even with dense contacts, and is worse on
+    the sharp-cornered triangle with 30-60 links (10 % to 17 %), where the
+    larger exponent rounds the 60-degree corners.
 
     Parameters
     ----------
@@ -360,7 +368,7 @@ def choose_a_exp(points, origin=None, candidates: Sequence[float] = AUTO_A_EXP_C
     candidates : sequence of float
         ``a_exp`` values to try (sorted ascending here).
     tolerance : float
-        Largest acceptable convexity deficit (a fraction, default 0.5 %).
+        Largest acceptable convexity deficit (a fraction, default 4 %).
 
     Returns
     -------
