@@ -49,3 +49,8 @@ def pinocchio_external_forces(model, data, q, f_ext):
         r_local = frame.rotation.T @ (np.array([px, py, 0.0]) - frame.translation)
         forces[i + 1] = pin.Force(f_local, np.cross(r_local, f_local))
     return forces
+
+
+# --- The paper's experimental arm (Section 4 and Section 5.2) --------------------------------------
+PAPER_ARM_LINKS = 4
+PAPER_ARM_MASS_KG = 1.672  # "the robot weighs 1.672 Kg"
