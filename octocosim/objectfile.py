@@ -24,11 +24,12 @@ into convex pieces for the contact model (see :func:`convex_decomposition`).
 from __future__ import annotations
 
 import math
+import re
 from typing import Annotated, Literal, Sequence, Union
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, Field, Strict
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict
 
 from .errors import GeometryError, ModelFileError
 from .fileio import load_yaml_model
@@ -41,10 +42,21 @@ __all__ = [
     "is_convex",
 ]
 
-Length = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
-NonNeg = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
-Positive = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
-Coordinate = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+_YAML11_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
+def _yaml11_float(v):
+    # PyYAML (YAML 1.1) reads "1.0e7" (no exponent sign) as a string; accept exactly that spelling.
+    if isinstance(v, str) and _YAML11_FLOAT.match(v.strip()):
+        return float(v)
+    return v
+
+
+_Num = BeforeValidator(_yaml11_float)
+Length = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False), _Num]
+NonNeg = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False), _Num]
+Positive = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False), _Num]
+Coordinate = Annotated[float, Strict(), Field(allow_inf_nan=False), _Num]
 
 _CFG = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -74,7 +86,7 @@ class ContactSpec(BaseModel):
 
     model_config = _CFG
     stiffness: Positive = 1.0e7
-    exponent: Annotated[float, Strict(), Field(ge=1.0, le=3.0, allow_inf_nan=False)] = 1.5
+    exponent: Annotated[float, Strict(), Field(ge=1.0, le=3.0, allow_inf_nan=False), _Num] = 1.5
     damping: NonNeg = 5.0
     mu: NonNeg = 0.3
     velocity: Positive = 1.0e-3
