@@ -54,3 +54,27 @@ def pinocchio_external_forces(model, data, q, f_ext):
 # --- The paper's experimental arm (Section 4 and Section 5.2) --------------------------------------
 PAPER_ARM_LINKS = 4
 PAPER_ARM_MASS_KG = 1.672  # "the robot weighs 1.672 Kg"
+
+
+# --- object and contact (tests/test_contact*.py, tests/test_object*.py) ---------------------------
+# Largest force the paper's 4-link arm can press with: four 1.5 N.m motors (the arm file's torque
+# limit) acting at the closest lever of one 0.1 m link: 4 * 1.5 / 0.1 = 60 N.
+ARM_TORQUE_LIMIT = 1.5
+ARM_LINK_LENGTH = 0.1
+MAX_ARM_FORCE = 4 * ARM_TORQUE_LIMIT / ARM_LINK_LENGTH
+ARM_LINK_RADIUS = 0.025  # models/arm_4link.yaml
+ARM_LINK_MASS = 0.418  # models/arm_4link.yaml (4 links = the paper's 1.672 kg)
+
+
+def regular_polygon_polar_moment(mass: float, circumradius: float, n: int) -> float:
+    """Inertia of a uniform regular n-gon about its centre: m R^2 (2 + cos(2 pi / n)) / 6."""
+    import math
+
+    return mass * circumradius ** 2 * (2 + math.cos(2 * math.pi / n)) / 6
+
+
+def square_mean_radius(side: float) -> float:
+    """Mean distance from the centre over a square's area: a (sqrt 2 + asinh 1) / 6."""
+    import math
+
+    return side * (math.sqrt(2) + math.asinh(1.0)) / 6
