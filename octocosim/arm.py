@@ -319,6 +319,8 @@ class Arm:
         self.p = spec.parameter_vector(self.base_pose, self.gravity)
         self.functions = arm_functions(self.n)
         self._compiled = None
+        self._rnea_fast = None
+        self._rnea_forces = True
         self._zero_fext = np.zeros((self.n, 4))
 
     def _c(self):
@@ -341,14 +343,24 @@ class Arm:
 
     def inverse_dynamics(self, q, qd, qdd, f_ext=None) -> np.ndarray:
         """Joint torques that produce `qdd` at state (`q`, `qd`) under `f_ext`."""
-        f = self._c()["rnea"]
-        i = f.inputs
-        i[0][:] = q
-        i[1][:] = qd
-        i[2][:] = qdd
-        i[4][...] = self._zero_fext if f_ext is None else f_ext
-        f()
-        return f.outputs[0].copy()
+        fast = self._rnea_fast
+        if fast is None:
+            f = self._c()["rnea"]
+            fast = self._rnea_fast = (*f.inputs[:3], f.inputs[4], f.raw_call, f.outputs[0])
+        bq, bqd, bqdd, bf, call, out = fast
+        bq[:] = q
+        bqd[:] = qd
+        bqdd[:] = qdd
+        # The force buffer is only cleared when a previous call filled it.
+        if f_ext is not None:
+            bf[...] = f_ext
+            self._rnea_forces = True
+        elif self._rnea_forces:
+            bf[...] = 0.0
+            self._rnea_forces = False
+        if call():
+            raise RuntimeError("arm_rnea failed")
+        return out.copy()
 
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space mass matrix M(q), n x n."""

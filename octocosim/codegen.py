@@ -17,6 +17,7 @@ use one instance per thread.
 from __future__ import annotations
 
 import ctypes
+import functools
 from pathlib import Path
 from typing import Sequence
 
@@ -43,7 +44,14 @@ def generate_c(functions: Sequence[ca.Function], name: str) -> str:
                                           "casadi_int": "long long", "verbose": False})
     for f in functions:
         gen.add(f)
-    return gen.dump()
+    source = gen.dump()
+    # One-argument entry points: Python passes a single prebuilt pointer block per call,
+    # which costs far less in ctypes than passing five arguments.
+    source += "\ntypedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w; } octo_mem;\n"
+    for f in functions:
+        source += (f"CASADI_SYMBOL_EXPORT int octo_call_{f.name()}(const octo_mem* m) "
+                   f"{{ return {f.name()}(m->arg, m->res, m->iw, m->w, 0); }}\n")
+    return source
 
 
 def _dense(f: ca.Function) -> ca.Function:
@@ -101,16 +109,18 @@ class CompiledFunction:
         self._w = np.zeros(sz_w)
         arg = (ctypes.c_void_p * sz_arg)(*[b.ctypes.data for b in self._flat_in])
         res = (ctypes.c_void_p * sz_res)(*[b.ctypes.data for b in self._flat_out])
-        self._c = getattr(lib, self.name)
-        self._c.restype = ctypes.c_int
-        # Pointers are converted to ctypes objects once; a call then only passes them on.
-        self._args = (arg, res, ctypes.c_void_p(self._iw.ctypes.data),
-                      ctypes.c_void_p(self._w.ctypes.data), ctypes.c_int(0))
+        self._mem = (ctypes.c_void_p * 4)(ctypes.addressof(arg), ctypes.addressof(res),
+                                          self._iw.ctypes.data, self._w.ctypes.data)
+        c = getattr(lib, f"octo_call_{self.name}")
+        c.restype = ctypes.c_int
+        c.argtypes = None
         self._keep = (lib, arg, res)
+        #: Zero-argument callable that evaluates once; returns non-zero on failure.
+        self.raw_call = functools.partial(c, self._mem)
 
     def __call__(self) -> None:
         """Evaluate with the current contents of :attr:`inputs` into :attr:`outputs`."""
-        if self._c(*self._args):
+        if self.raw_call():
             raise RuntimeError(f"compiled function {self.name} returned an error")
 
     def evaluate(self, *args) -> list[np.ndarray]:
