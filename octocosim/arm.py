@@ -16,8 +16,9 @@ is a world-frame point force on link k.  Inverse dynamics uses the recursive
 Newton-Euler algorithm (an O(n) forward sweep of velocities and
 accelerations, then an O(n) backward sweep of forces and moments), written
 with gravity as a fictitious base acceleration.  The mass matrix is the
-Jacobian of that recursion in ``qdd``; forward dynamics solves
-``M qdd = tau - RNEA(q, qd, 0, f_ext)``.
+Jacobian of that recursion in ``qdd``.  Forward dynamics uses the O(n)
+articulated-body algorithm (an independent route: tests check that forward
+then inverse dynamics returns the input torque).
 
 External forces ``f_ext`` are an ``(n, 4)`` matrix, one row per link:
 world force ``(fx, fy)`` applied at world point ``(px, py)`` of the link's
@@ -42,7 +43,8 @@ __all__ = ["ArmFunctions", "arm_functions", "Arm", "load_arm", "example_arm", "a
 #: Joint-limit penalty: the spring beyond a limit has stiffness
 #: ``torque_limit / LIMIT_DEFLECTION`` (full motor torque pushes the joint
 #: this many radians past the limit) and is critically damped for the
-#: joint's own inertia ``M_ii(q)``.
+#: joint's articulated-body inertia (the inertia felt at that joint with
+#: the joints beyond it free).
 LIMIT_DEFLECTION = 0.02
 
 
@@ -105,6 +107,57 @@ def _rnea(q, qd, qdd, par: dict, n: int, fext=None, gravity: bool = True):
     return ca.vertcat(*tau)
 
 
+def _aba(q, qd, tau, par: dict, n: int, fext=None):
+    """Articulated-body forward dynamics, O(n); returns qdd (n x 1).
+
+    Planar spatial vectors (angular z, linear x, y) are all expressed in the
+    world frame at the world origin, so no frame transforms are needed.
+    `tau` is a vector, or a callable ``tau(i, d_i)`` given joint i's
+    articulated inertia ``d_i`` (used for the joint-limit damper).
+    """
+    e, pts = _kinematics(q, par, n)
+
+    def xm(a, b):  # motion x motion
+        return ca.vertcat(0, a[0] * _perp(b[1:]) - b[0] * _perp(a[1:]))
+
+    def xf(a, f):  # motion x* force
+        return ca.vertcat(_cross(a[1:], f[1:]), a[0] * _perp(f[1:]))
+
+    s, v, c, ia, pa = [], [], [], [], []
+    vel = ca.SX.zeros(3)
+    for i in range(n):
+        s.append(ca.vertcat(1, pts[i][1], -pts[i][0]))
+        vel = vel + s[i] * qd[i]
+        v.append(vel)
+        c.append(xm(vel, s[i] * qd[i]))
+        m, cm = par["mass"][i], pts[i] + par["com"][i] * e[i]
+        inertia = ca.blockcat([[par["inertia"][i] + m * ca.dot(cm, cm), -m * cm[1], m * cm[0]],
+                               [-m * cm[1], m, 0], [m * cm[0], 0, m]])
+        ia.append(inertia)
+        bias = xf(vel, inertia @ vel)
+        if fext is not None:
+            f_i = fext[i, 0:2].T
+            bias = bias - ca.vertcat(_cross(fext[i, 2:4].T, f_i), f_i)
+        pa.append(bias)
+    u, d, uu = [None] * n, [None] * n, [None] * n
+    for i in reversed(range(n)):
+        uu[i] = ia[i] @ s[i]
+        d[i] = ca.dot(s[i], uu[i])
+        tau_i = tau(i, d[i]) if callable(tau) else tau[i]
+        u[i] = tau_i - ca.dot(s[i], pa[i])
+        if i > 0:
+            ia_a = ia[i] - uu[i] @ uu[i].T / d[i]
+            ia[i - 1] = ia[i - 1] + ia_a
+            pa[i - 1] = pa[i - 1] + pa[i] + ia_a @ c[i] + uu[i] * (u[i] / d[i])
+    acc = ca.vertcat(0, -par["gx"], -par["gy"])
+    qdd = []
+    for i in range(n):
+        acc = acc + c[i]
+        qdd.append((u[i] - ca.dot(uu[i], acc)) / d[i])
+        acc = acc + s[i] * qdd[i]
+    return ca.vertcat(*qdd)
+
+
 def _velocities(q, qd, par: dict, n: int):
     """World velocities of the chain points and link centres of mass, and link rates."""
     e, _ = _kinematics(q, par, n)
@@ -161,9 +214,9 @@ class ArmFunctions:
         self.mass_matrix = ca.Function("arm_mass_matrix", [q, p], [mass], ["q", "p"], ["M"])
         self.bias = ca.Function("arm_bias", [q, qd, p], [_rnea(q, qd, ca.SX.zeros(n), par, n)],
                                 ["q", "qd", "p"], ["h"])
-        rhs = tau - _rnea(q, qd, ca.SX.zeros(n), par, n, fext)
         self.forward_dynamics = ca.Function("arm_forward_dynamics", [q, qd, tau, p, fext],
-                                            [ca.solve(mass, rhs)], ["q", "qd", "tau", "p", "f_ext"], ["qdd"])
+                                            [_aba(q, qd, tau, par, n, fext)], ["q", "qd", "tau", "p", "f_ext"],
+                                            ["qdd"])
         vp, vc, ws = _velocities(q, qd, par, n)
         ke = sum(0.5 * par["mass"][i] * ca.dot(vc[i], vc[i]) + 0.5 * par["inertia"][i] * ws[i] ** 2
                  for i in range(n))
@@ -251,15 +304,15 @@ def arm_ode_model(n: int, spec: ArmSpec | None = None, base_pose=(0.0, 0.0, 0.0)
     fext = ca.horzcat(fc, pc)
     visc, coul = ca.vertcat(*par["viscous"]), ca.vertcat(*par["coulomb"])
     friction = visc * qd + coul * ca.tanh(qd / par["coulomb_velocity"])
-    mass = fns.mass_matrix(q, p)
-    qmin, qmax = ca.vertcat(*par["q_min"]), ca.vertcat(*par["q_max"])
-    stiff = ca.vertcat(*par["torque_limit"]) / LIMIT_DEFLECTION
-    damp = 2 * ca.sqrt(stiff * ca.diag(mass))
-    over, under = ca.fmax(q - qmax, 0), ca.fmax(qmin - q, 0)
-    beyond = ca.if_else(over + under > 0, 1, 0)
-    limit = -stiff * (over - under) - beyond * damp * qd
-    rhs_tau = tm - friction + limit - _rnea(q, qd, ca.SX.zeros(n), par, n, fext)
-    qdd = ca.solve(mass, rhs_tau)
+
+    def joint_torque(i, inertia_i):
+        # Stiff one-sided spring beyond a limit, critically damped for the joint's articulated inertia.
+        stiff = par["torque_limit"][i] / LIMIT_DEFLECTION
+        over, under = ca.fmax(q[i] - par["q_max"][i], 0), ca.fmax(par["q_min"][i] - q[i], 0)
+        damper = ca.if_else(over + under > 0, 2 * ca.sqrt(stiff * inertia_i) * qd[i], 0)
+        return tm[i] - friction[i] - stiff * (over - under) - damper
+
+    qdd = _aba(q, qd, joint_torque, par, n, fext)
     tlim = ca.vertcat(*par["torque_limit"])
     tsat = ca.fmin(ca.fmax(tau_cmd, -tlim), tlim)
     tmdot = (tsat - tm) / ca.vertcat(*par["motor_time_constant"])
