@@ -178,6 +178,19 @@ def _point_jacobian(q, par: dict, n: int, k: int, point):
     return ca.horzcat(*cols)
 
 
+def _generalized_force(q, par: dict, n: int, fext):
+    """``sum_k J_k^T F_k`` in O(n): Q_j = sum_{k>=j} (p_k - P_{j-1}) x F_k, by suffix sums."""
+    _, pts = _kinematics(q, par, n)
+    moment, force = 0, ca.SX.zeros(2)
+    out = [None] * n
+    for j in reversed(range(n)):
+        f_j = fext[j, 0:2].T
+        moment = moment + _cross(fext[j, 2:4].T, f_j)
+        force = force + f_j
+        out[j] = moment - _cross(pts[j], force)
+    return ca.vertcat(*out)
+
+
 class ArmFunctions:
     """The casadi.Functions of an n-link arm, symbolic in the parameter vector ``p``.
 
@@ -230,7 +243,7 @@ class ArmFunctions:
         self.com_points = ca.Function("arm_com_points", [q, p], [ca.horzcat(*coms).T], ["q", "p"], ["coms"])
         self.point_velocities = ca.Function("arm_point_velocities", [q, qd, p], [ca.densify(ca.horzcat(*vp).T)],
                                             ["q", "qd", "p"], ["velocities"])
-        gen = sum(_point_jacobian(q, par, n, k, fext[k, 2:4].T).T @ fext[k, 0:2].T for k in range(n))
+        gen = _generalized_force(q, par, n, fext)
         self.generalized_force = ca.Function("arm_generalized_force", [q, p, fext], [ca.densify(gen)],
                                              ["q", "p", "f_ext"], ["Q"])
         self._sym = (q, qd, p, par)
