@@ -13,7 +13,16 @@
 
 static void ocs_fmi2_log(ocs_inst *c, int status, const char *category, const char *message) {
     const fmi2CallbackFunctions *f = (const fmi2CallbackFunctions *)c->callback;
-    if (f && f->logger) f->logger(f->componentEnvironment, c->name, (fmi2Status)status, category, "%s", message);
+    char escaped[1024];
+    size_t i, j = 0;
+    /* the logger takes a printf format: pass the text with '%' doubled and no
+     * arguments, so loggers that do not format print it right too */
+    for (i = 0; message[i] && j + 2 < sizeof escaped; i++) {
+        if (message[i] == '%') escaped[j++] = '%';
+        escaped[j++] = message[i];
+    }
+    escaped[j] = 0;
+    if (f && f->logger) f->logger(f->componentEnvironment, c->name, (fmi2Status)status, category, escaped);
 }
 
 static fmi2Status ocs_status(ocs_inst *c, int st) {
