@@ -59,7 +59,7 @@ def cases(draw):
         hull = shapely.MultiPoint(draw(random_convex)).convex_hull
         assume(hull.geom_type == "Polygon" and hull.area > 1e-4)
         verts = np.asarray(hull.exterior.coords)[:-1]
-        # Drop nearly collinear vertices, which the file validation rejects.
+        # Hulls with nearly collinear vertices are refused by the file validation: skip those.
         shape = {"kind": "polygon", "vertices": verts.tolist()}
         try:
             spec = _spec(shape, draw(st.sampled_from([0.0, 0.005])))
