@@ -27,3 +27,53 @@ def models_dir() -> Path:
 @pytest.fixture(scope="session")
 def scenarios_dir() -> Path:
     return SCENARIOS
+
+
+# ---- FMU fixtures (tests/test_fmu*.py): each FMU is built once per session ----
+
+FMU_VARIANTS = [(2, "me"), (2, "cs"), (3, "me"), (3, "cs")]
+
+
+def toy_pendulum_model():
+    """A damped pendulum with an input, three parameters and outputs with direct feedthrough."""
+    import casadi as ca
+
+    from octocosim.model import OdeModel, Variable
+
+    x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("p", 3)
+    rhs = ca.vertcat(x[1], -p[0] * ca.sin(x[0]) - p[1] * x[1] + p[2] * u[0])
+    out = ca.vertcat(x[0], x[1], ca.cos(x[0]), 2 * u[0] + x[0])
+    return OdeModel(
+        "pendulum",
+        [Variable("q[1]", 0.3, "rad", "angle"), Variable("qd[1]", 0.0, "rad/s", "rate")],
+        [Variable("tau[1]", 0.0, "N.m", "torque")],
+        [Variable("g", 9.81, "m/s2", "gravity over length"), Variable("d", 0.1, "1/s", "damping"),
+         Variable("k", 1.0, "", "input gain")],
+        [Variable("angle[1]", unit="rad"), Variable("rate[1]", unit="rad/s"), Variable("point[0].x", unit="m"),
+         Variable("f_contact[1].x", unit="N")],
+        ca.Function("rhs", [x, u, p], [rhs]), ca.Function("out", [x, u, p], [out]),
+        "damped pendulum (test model)", {"n_links": 1})
+
+
+@pytest.fixture(scope="session")
+def fmu_models():
+    """The OdeModels packaged in the FMU tests: toy pendulum, 4-link arm, square object for 4 links."""
+    from octocosim.arm import load_arm
+    from octocosim.contact import load_object, object_model
+
+    return {"toy": toy_pendulum_model(), "arm": load_arm(MODELS / "arm_4link.yaml").ode_model(),
+            "object": object_model(load_object(MODELS / "square_200g.yaml"), 4)}
+
+
+@pytest.fixture(scope="session")
+def fmus(fmu_models):
+    """``{(model key, fmi version, kind): .fmu path}`` for all four variants of each model."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from octocosim.fmu import build_fmu
+
+    jobs = [(key, v, k) for key in fmu_models for v, k in FMU_VARIANTS]
+    # compiling runs in subprocesses: two threads keep both cores busy
+    with ThreadPoolExecutor(2) as pool:
+        paths = list(pool.map(lambda j: build_fmu(fmu_models[j[0]], j[1], j[2]), jobs))
+    return dict(zip(jobs, paths))

@@ -159,7 +159,8 @@ def model_description_xml(model: OdeModel, variables: list[FmuVariable], fmi_ver
     >>> '<Output valueReference="5" dependencies="1"/>' in xml
     True
     """
-    declared = [v for v in variables if v.declared]
+    # FMI 2.0 needs no independent variable, and FMI Library rejects one without a start value
+    declared = [v for v in variables if v.declared and not (fmi_version == 2 and v.group == "time")]
     unit_xml, type_xml = _units_and_types(declared, fmi_version)
     stamp = datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
     head = dict(fmiVersion=f"{fmi_version}.0", modelName=model.name)
