@@ -5,16 +5,27 @@ alone (the Octograsp algorithm) and the object's perimeter is rebuilt from
 the contacts by an inverse convex hull.  The arm and the object are FMUs
 generated from CasADi models.
 
-The public API is re-exported here in data-flow order: model files and
-symbolic dynamics, object and contact, FMUs, co-simulation master,
-controller, Octograsp sequence, inverse convex hull, evaluation, reports.
+The public API is re-exported here in data-flow order: errors and the model
+contract, scenario files, arm dynamics, object and contact, co-simulation
+master (and the direct in-process reference), controller, Octograsp
+sequence, inverse convex hull and its test shapes, evaluation, running and
+reporting, the parameter studies.
 """
 
 from .errors import *  # noqa: F401,F403
 from .model import *  # noqa: F401,F403
+from .scenario import *  # noqa: F401,F403
 from .arm import *  # noqa: F401,F403
 from .contact import *  # noqa: F401,F403
+from .master import *  # noqa: F401,F403
+from .direct import *  # noqa: F401,F403
+from .control import *  # noqa: F401,F403
+from .octograsp import *  # noqa: F401,F403
+from .shapes import *  # noqa: F401,F403
 from .hull import *  # noqa: F401,F403
 from .evaluate import *  # noqa: F401,F403
+from .runner import *  # noqa: F401,F403
+from .report import *  # noqa: F401,F403
+from .studies import *  # noqa: F401,F403
 
 __version__ = "0.1.0"

@@ -43,8 +43,9 @@ class _Strict(BaseModel):
 class SimulationConfig(_Strict):
     """How the arm and object FMUs are coupled and stepped."""
 
-    mode: Literal["gauss-seidel", "jacobi", "model-exchange"] = Field(
-        "gauss-seidel", description="coupling: co-simulation Gauss-Seidel or Jacobi, or one ODE of ME FMUs")
+    mode: Literal["gauss-seidel", "jacobi", "model-exchange", "direct"] = Field(
+        "gauss-seidel", description="coupling: co-simulation Gauss-Seidel or Jacobi, one ODE of ME FMUs, "
+                                    "or 'direct' (no FMUs: the CasADi models integrated in-process)")
     order: tuple[Literal["arm", "object"], Literal["arm", "object"]] = Field(
         ("arm", "object"), description="Gauss-Seidel order of the two FMUs")
     fmi_version: Literal[2, 3] = Field(2, description="FMI version of the FMUs built")

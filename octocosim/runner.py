@@ -1,0 +1,354 @@
+"""``octocosim run``: a scenario from files to results.
+
+Builds (or takes from the cache) the arm and object FMUs, calibrates the
+contact detector on free motion, runs the Octograsp sequence at every base
+position through the co-simulation master, reconstructs the object with the
+inverse convex hull after every attempt, and writes the results directory.
+
+Nothing is lost when a run fails part-way: whatever was gathered is
+written, and ``summary.json`` says where (time, position, attempt, phase)
+and why the run stopped.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .errors import FMUError, OctocosimError
+
+__all__ = ["run_scenario", "Run", "reconstruct", "rotate_pose_about"]
+
+
+def rotate_pose_about(pose, centre, angle: float) -> tuple[float, float, float]:
+    """Pose rotated by `angle` about the point `centre`.
+
+    Examples
+    --------
+    >>> [round(v, 12) + 0.0 for v in rotate_pose_about((0.0, 0.0, 0.0), (0.2, 0.1), math.pi)]
+    [0.4, 0.2, 3.141592653589793]
+    """
+    c, s = math.cos(angle), math.sin(angle)
+    dx, dy = pose[0] - centre[0], pose[1] - centre[1]
+    return (centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy, pose[2] + angle)
+
+
+def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp):
+    """Inverse convex hull of discretised end configurations.
+
+    Parameters
+    ----------
+    configurations : list of (n+1, 2) arrays
+        Chain points (base, joints, tip) of each end configuration.
+
+    Returns
+    -------
+    HullResult
+    """
+    from .hull import discretise_links, inverse_convex_hull
+
+    segments = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in configurations])
+    points = discretise_links(segments, points_per_link)
+    return inverse_convex_hull(points, a_exp=a_exp)
+
+
+class Run:
+    """One scenario run: set-up, the stepping loop, and what it gathered.
+
+    Most users call :func:`run_scenario`; tests and notebooks may drive a
+    :class:`Run` directly to inspect its state.
+    """
+
+    def __init__(self, scenario, progress: bool = False):
+        from .arm import load_arm
+        from .contact import load_object, object_model
+
+        self.scenario = sc = scenario
+        self.progress = progress
+        self.arm = load_arm(sc.resolve("arm"), base_pose=tuple(sc.base_pose))
+        self.object_spec = load_object(sc.resolve("object"))
+        self.n = self.arm.n
+        self.arm_model = self.arm.ode_model()
+        radius = _per_link(self.arm, "radius")
+        self.object_model = object_model(self.object_spec, self.n)
+        self._object_params = dict(self.object_spec.parameter_items(self.n, link_radius=radius))
+        self.h = sc.simulation.step
+        self.rng = np.random.default_rng(sc.sequence.seed)
+        self.status = "running"
+        self.where: dict = {}
+        self.attempts: list[dict] = []
+        self.reconstructions: list[dict] = []
+        self.rows: list[np.ndarray] = []
+        self.truth: list[np.ndarray] = []
+        self.base_poses: list[tuple] = []
+        self.thresholds = None
+        self.wall_time = 0.0
+        self.sim_time = 0.0
+
+    # -- FMUs -------------------------------------------------------------------
+    def _fmu_paths(self, kind: str) -> tuple[Path, Path]:
+        from .fmu import build_fmu
+
+        v = self.scenario.simulation.fmi_version
+        return build_fmu(self.arm_model, v, kind), build_fmu(self.object_model, v, kind)
+
+    def _arm_start(self, base_pose, q0) -> dict:
+        values = {v.name: v.start for v in self.arm_model.parameters}
+        values.update({"base.x": base_pose[0], "base.y": base_pose[1], "base.heading": base_pose[2]})
+        values.update({f"q[{i + 1}]": float(q) for i, q in enumerate(q0)})
+        values.update({f"qd[{i + 1}]": 0.0 for i in range(self.n)})
+        values.update({f"tau_motor[{i + 1}]": 0.0 for i in range(self.n)})
+        return values
+
+    def _object_start(self, pose) -> dict:
+        x, y, th = pose
+        values = dict(self._object_params)
+        values.update({"x": x, "y": y, "heading": th, "vx": 0.0, "vy": 0.0, "omega": 0.0})
+        return values
+
+    def _make_simulation(self, base_pose, q0, object_pose):
+        """The coupled simulation the scenario asks for, initialised."""
+        from .master import CoSimulation, FMUInstance, ModelExchangeSimulation
+
+        s = self.scenario.simulation
+        arm_start = self._arm_start(base_pose, q0)
+        obj_start = self._object_start(object_pose)
+        if s.mode == "direct":
+            from .direct import DirectSimulation
+
+            return DirectSimulation(self.arm_model, self.object_model, arm_start, obj_start, self.h)
+        kind = "me" if s.mode == "model-exchange" else "cs"
+        arm_path, obj_path = self._fmu_paths(kind)
+        arm = FMUInstance(arm_path, kind, arm_start, [v.name for v in self.arm_model.inputs],
+                          [v.name for v in self.arm_model.outputs], instance_name="arm")
+        obj = FMUInstance(obj_path, kind, obj_start, [v.name for v in self.object_model.inputs],
+                          [v.name for v in self.object_model.outputs], instance_name="object")
+        if kind == "me":
+            return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol)
+        return CoSimulation(arm, obj, self.h, self.n, mode=s.mode, order=s.order)
+
+    @staticmethod
+    def _free(sim) -> None:
+        for inst in (getattr(sim, "arm", None), getattr(sim, "obj", None)):
+            if inst is not None:
+                inst.free()
+
+    # -- controller and detector ------------------------------------------------
+    def _controller(self):
+        from .control import JointImpedanceController, impedance_gains
+
+        c = self.scenario.controller
+        gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd)
+        return JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward)
+
+    def _sweep_limits(self) -> np.ndarray:
+        limit = _per_link(self.arm, "q_max") - 0.05
+        if self.scenario.sequence.sweep_limit is not None:
+            limit = np.minimum(limit, self.scenario.sequence.sweep_limit)
+        return limit
+
+    def calibrate(self) -> np.ndarray:
+        """Detection thresholds from a free-motion run of the arm alone.
+
+        Each joint sweeps as in a grasp with contact forces zero; the
+        threshold is ``margin`` times the largest tracking error seen at that
+        joint while it moved, plus ``floor`` (scenario ``detection``).
+        """
+        from .octograsp import ContactDetector, OctograspSequence
+
+        d = self.scenario.detection
+        if d.threshold != "auto":
+            self.thresholds = np.full(self.n, float(d.threshold))
+            return self.thresholds
+        # The same coupled simulation, with the object far out of reach.
+        far = tuple(self.scenario.object_pose)
+        sim = self._make_simulation((0.0, 0.0, 0.0), np.zeros(self.n), (far[0] + 100.0, far[1], far[2]))
+        try:
+            ctrl = self._controller()
+            cfg = self.scenario.sequence.model_copy(update={"attempts_per_position": 1})
+            seq = OctograspSequence(self.n, cfg, ContactDetector(np.full(self.n, np.inf)), self._sweep_limits())
+            seq.start_position(0.0, np.zeros(self.n), 0)
+            worst = np.zeros(self.n)
+            n = self.n
+            while seq.phase != "done" and sim.t < 600.0:
+                out = sim.arm_outputs
+                q, qd, tau = out[:n], out[n:2 * n], out[2 * n:3 * n]
+                q_ref, qd_ref, qdd_ref = seq.step(sim.t, q)
+                j = seq.moving_joint
+                if j >= 0:
+                    worst[j] = max(worst[j], abs(q_ref[j] - q[j]))
+                sim.step(ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref))
+        finally:
+            self._free(sim)
+        self.free_motion_error = worst
+        self.thresholds = d.margin * worst + d.floor
+        return self.thresholds
+
+    # -- the run ----------------------------------------------------------------
+    def _say(self, text: str) -> None:
+        if self.progress:
+            print(text, file=sys.stderr, flush=True)
+
+    def execute(self) -> None:
+        """Run the whole sequence; failures are recorded, not raised."""
+        from .octograsp import ContactDetector, OctograspSequence
+
+        sc = self.scenario
+        seq_cfg = sc.sequence
+        n = self.n
+        t_wall = time.perf_counter()
+        sim = None
+        try:
+            self.calibrate()
+            self._say(f"detection thresholds (rad): {np.array2string(self.thresholds, precision=4)}")
+            detector = ContactDetector(self.thresholds, sc.detection.hold_steps)
+            self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits())
+            ctrl = self._controller()
+            base = tuple(sc.base_pose)
+            q0 = self._initial_configuration()
+            sim = self.sim = self._make_simulation(base, q0, sc.object_pose)
+            self.true_initial = self.object_spec.polygon(sc.object_pose)
+            n_obj_pose = 3
+            rec_every = sc.simulation.record_every
+            step = 0
+            last_phase = None
+            for position in range(seq_cfg.positions):
+                if position > 0:
+                    base = self._next_base(base, position)
+                    q0 = self._initial_configuration()
+                    sim.reset_arm(self._arm_start(base, q0))
+                    ctrl.reset()
+                self.base_poses.append(tuple(float(b) for b in base))
+                seq.start_position(sim.t, sim.arm_outputs[:n], position)
+                while seq.phase != "done":
+                    t = sim.t
+                    self.where = {"t": round(t, 6), "position": position + 1, "attempt": seq.attempt + 1,
+                                  "phase": seq.phase, "joint": seq.moving_joint + 1}
+                    if t >= sc.simulation.max_time:
+                        raise _Stop(f"simulated time reached simulation.max_time = {sc.simulation.max_time} s")
+                    out = sim.arm_outputs
+                    q, qd, tau = out[:n], out[n:2 * n], out[2 * n:3 * n]
+                    q_ref, qd_ref, qdd_ref = seq.step(t, q)
+                    if seq.event == "attempt_done":
+                        self._record_attempt(t, position, seq.attempt, base)
+                    key = (seq.phase, seq.moving_joint, seq.attempt)
+                    if key != last_phase:
+                        last_phase = key
+                        if seq.phase == "sweep":
+                            self._say(f"t={t:8.3f} s  position {position + 1}/{seq_cfg.positions}  "
+                                      f"attempt {seq.attempt + 1}/{seq_cfg.attempts_per_position}  "
+                                      f"joint {seq.moving_joint + 1} sweeping")
+                    cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
+                    objo = sim.object_outputs
+                    self.truth.append(np.concatenate(([t, seq.moving_joint], objo[-n:])))
+                    if step % rec_every == 0:
+                        self.rows.append(np.concatenate(([t], q, qd, tau, cmd, q_ref, objo[:n_obj_pose],
+                                                         objo[-n:])))
+                    sim.step(cmd)
+                    step += 1
+                self._say(f"t={sim.t:8.3f} s  position {position + 1} done")
+            self.status = "completed"
+        except (_Stop, OctocosimError) as e:
+            self.status = "failed"
+            self.where["reason"] = str(e)
+            self._say(f"run stopped: {e}")
+        except KeyboardInterrupt:
+            self.status = "interrupted"
+            self.where["reason"] = "interrupted by the user (Ctrl-C)"
+        finally:
+            self.wall_time = time.perf_counter() - t_wall
+            self.sim_time = sim.t if sim is not None else 0.0
+            self.final_object_pose = (tuple(float(v) for v in sim.object_outputs[:3]) if sim is not None
+                                      else tuple(self.scenario.object_pose))
+            if sim is not None:
+                self._free(sim)
+
+    def _initial_configuration(self) -> np.ndarray:
+        a = self.scenario.sequence.initial_amplitude
+        # Clockwise only: the object lies on the counter-clockwise side of the straight arm.
+        return -a * self.rng.random(self.n)
+
+    def _object_estimate(self) -> tuple[float, float]:
+        if self.reconstructions:
+            c = self.reconstructions[-1]["polygon"].centroid
+            return (c.x, c.y)
+        return tuple(self.scenario.object_pose[:2])
+
+    def _next_base(self, base, position: int):
+        sc = self.scenario
+        new = rotate_pose_about(tuple(sc.base_pose), self._object_estimate(), position * sc.sequence.position_angle)
+        err = sc.sequence.base_position_error
+        return (new[0] + err[0], new[1] + err[1], new[2] + err[2])
+
+    def _record_attempt(self, t: float, position: int, attempt: int, base) -> None:
+        from .evaluate import area_error
+
+        n = self.n
+        pts = self.sim.arm_outputs[3 * n:3 * n + 2 * (n + 1)].reshape(n + 1, 2).copy()
+        q = self.sim.arm_outputs[:n].copy()
+        self.attempts.append({"position": position + 1, "attempt": attempt + 1, "t": t,
+                              "base_pose": [float(b) for b in base], "q": q.tolist(), "points": pts.tolist()})
+        hull = self.scenario.hull
+        try:
+            res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp)
+        except OctocosimError as e:
+            self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
+            return
+        final = self.object_spec.polygon(self.sim.object_outputs[:3])
+        self.reconstructions.append({
+            "after_attempt": len(self.attempts), "position": position + 1, "t": t, "polygon": res.polygon,
+            "origin": res.origin.tolist(), "a_exp": res.a_exp,
+            "area_error_initial": area_error(res.polygon, self.true_initial),
+            "area_error_final": area_error(res.polygon, final)})
+        self._say(f"t={t:8.3f} s  attempt {len(self.attempts)} recorded: area error "
+                  f"{self.reconstructions[-1]['area_error_initial']:.1f} % (initial pose)")
+
+
+class _Stop(Exception):
+    pass
+
+
+def _per_link(arm, name: str) -> np.ndarray:
+    from .control import arm_parameter
+
+    return arm_parameter(arm, name)
+
+
+def run_scenario(path, out_dir=None, progress: bool = True, overrides: dict | None = None) -> dict:
+    """Run a scenario file and write its results directory.
+
+    Parameters
+    ----------
+    path : path-like
+        Scenario YAML.
+    out_dir : path-like, optional
+        Results directory (default ``results/<scenario name>``).
+    progress : bool
+        Print progress lines (position, attempt, joint, simulated time) to stderr.
+    overrides : dict, optional
+        Dotted scenario fields to replace, e.g. ``{"sequence.positions": 1}``.
+
+    Returns
+    -------
+    dict
+        The summary also written to ``summary.json``.
+    """
+    from .report import write_results
+    from .scenario import load_scenario
+
+    scenario = load_scenario(path, overrides=overrides)
+    out = Path(out_dir) if out_dir else Path("results") / scenario.name
+    out.mkdir(parents=True, exist_ok=True)
+    run = Run(scenario, progress=progress)
+    run.execute()
+    summary = write_results(run, out)
+    if progress:
+        from .report import print_summary
+
+        print_summary(summary, out)
+    return summary
