@@ -1,0 +1,269 @@
+"""FMU run time: rollback, non-finite values, libcosimpy, SSP, the export command, build errors."""
+
+from __future__ import annotations
+
+import ctypes
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Model, FMU2Slave
+
+import octocosim.build as obuild
+from octocosim.arm import load_arm
+from octocosim.cli import main
+from octocosim.errors import CompilerError, FMUError
+from octocosim.fmu import FmuStepper, build_fmu, export_ssp, ssp_parameter_set
+
+# The object's start pose and arm chain points that push link 2 into the square's lower edge
+POSE = {"x": 0.2, "y": 0.12, "heading": 0.0}
+PRESS = {"point[0].x": 0.0, "point[0].y": 0.0, "point[1].x": 0.1, "point[1].y": 0.0,
+         "point[2].x": 0.2, "point[2].y": 0.06, "point[3].x": 0.3, "point[3].y": 0.12,
+         "point[4].x": 0.4, "point[4].y": 0.12}
+
+
+def _arm_io(model):
+    ins = [v.name for v in model.inputs if v.name.startswith("tau_cmd")]
+    outs = [v.name for v in model.outputs if v.name.startswith(("angle", "point["))]
+    return ins, outs
+
+
+@pytest.mark.parametrize("key,version", [("arm", 2), ("arm", 3), ("object", 2), ("object", 3)])
+def test_rollback_reproduces_a_step_bit_for_bit(fmus, fmu_models, key, version):
+    model = fmu_models[key]
+    if key == "arm":
+        ins, outs = _arm_io(model)
+        start, u = {"q[2]": 0.3}, [0.4, -0.2, 0.1, 0.3]
+    else:
+        ins, outs = list(PRESS), [v.name for v in model.outputs]
+        start, u = POSE, list(PRESS.values())
+    with FmuStepper(fmus[(key, version, "cs")], ins, outs, start) as s:
+        s.u[:] = u
+        for _ in range(20):
+            s.step(1e-3)
+        state = s.get_state()
+        first = s.step(1e-3).copy()
+        states_first = s.get([v.name for v in model.states])
+        for _ in range(5):  # wander off, then roll back
+            s.step(1e-3)
+        s.set_state(state)
+        again = s.step(1e-3).copy()
+        states_again = s.get([v.name for v in model.states])
+        s.free_state(state)
+    assert np.array_equal(first, again) and np.array_equal(states_first, states_again)
+    if key == "object":
+        assert np.abs(first[3:11]).max() > 0  # contact force acts: the rollback covers the contact model
+
+
+def test_serialized_state_restores_in_a_new_instance(fmus):
+    path = fmus[("arm", 2, "cs")]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    runs = []
+    for restore in (None, "blob"):
+        unzip = extract(str(path))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName="a")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setReal([vr["tau_cmd[1]"]], [0.5])
+        t = 0.0
+        if restore is None:
+            for _ in range(10):
+                fmu.doStep(t, 1e-3)
+                t += 1e-3
+            blob = fmu.serializeFMUstate(fmu.getFMUstate())
+        else:
+            fmu.setFMUstate(fmu.deSerializeFMUstate(blob))
+            for _ in range(10):  # the same communication point, to the last bit
+                t += 1e-3
+        fmu.doStep(t, 1e-3)
+        runs.append(fmu.getReal([vr["angle[1]"], vr["qd[1]"]]))
+        fmu.terminate()
+        fmu.freeInstance()
+    assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_nonfinite_inputs_and_parameters_give_error_status(fmus, fmu_models, version):
+    model = fmu_models["arm"]
+    ins, outs = _arm_io(model)
+    path = fmus[("arm", version, "cs")]
+    with FmuStepper(path, ins, outs) as s:
+        s.u[0] = np.nan
+        with pytest.raises(FMUError, match="not finite"):
+            s.step(1e-3)
+        assert any("tau_cmd[1]" in line and "not finite" in line for line in s.log)
+    with pytest.raises(FMUError, match="not finite"):
+        FmuStepper(path, ins, outs, {"mass[1]": np.inf}).close()
+    with FmuStepper(path, ins, outs) as s:  # a fresh instance is unaffected
+        s.u[:] = 0.1
+        assert np.all(np.isfinite(s.step(1e-3)))
+
+
+def test_nonfinite_state_in_model_exchange_gives_error(fmus):
+    path = fmus[("arm", 2, "me")]
+    md = read_model_description(str(path))
+    unzip = extract(str(path))
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="me")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.enterContinuousTimeMode()
+    x = np.zeros(md.numberOfContinuousStates)
+    x[1] = np.inf
+    with pytest.raises(Exception, match="fmi2SetContinuousStates"):
+        fmu.setContinuousStates(x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), len(x))
+    fmu.freeInstance()
+
+
+def test_libcosimpy_runs_fmi2_cs_and_agrees_with_fmpy(fmus, fmu_models):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    arm_path, obj_path = fmus[("arm", 2, "cs")], fmus[("object", 2, "cs")]
+    vr = {p: {v.name: v.valueReference for v in read_model_description(str(p)).modelVariables}
+          for p in (arm_path, obj_path)}
+    torques = [0.3, -0.2, 0.25, 0.1]
+    ex = CosimExecution.from_step_size(step_size=int(1e6))  # 1 ms in nanoseconds
+    arm = ex.add_local_slave(CosimLocalSlave(fmu_path=str(arm_path), instance_name="arm"))
+    obj = ex.add_local_slave(CosimLocalSlave(fmu_path=str(obj_path), instance_name="object"))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    for i, tq in enumerate(torques, 1):
+        ex.real_initial_value(arm, vr[arm_path][f"tau_cmd[{i}]"], tq)
+    for n, val in {**POSE, **PRESS}.items():
+        ex.real_initial_value(obj, vr[obj_path][n], val)
+    assert ex.simulate_until(target_time=int(0.2e9))
+    arm_out = [f"angle[{i}]" for i in range(1, 5)]
+    obj_out = ["pose.x", "pose.y", "pose.heading", "f_contact[2].y"]
+    got_arm = obs.last_real_values(arm, [vr[arm_path][n] for n in arm_out])
+    got_obj = obs.last_real_values(obj, [vr[obj_path][n] for n in obj_out])
+
+    with FmuStepper(arm_path, [f"tau_cmd[{i}]" for i in range(1, 5)], arm_out) as s:
+        s.u[:] = torques
+        for _ in range(200):
+            want_arm = s.step(1e-3).copy()
+    with FmuStepper(obj_path, list(PRESS), obj_out, POSE) as s:
+        s.u[:] = list(PRESS.values())
+        for _ in range(200):
+            want_obj = s.step(1e-3).copy()
+    np.testing.assert_allclose(got_arm, want_arm, rtol=1e-9, atol=1e-12)
+    # libcosim's integer-nanosecond clock gives communication points a rounding apart from ours, and the
+    # stiff contact makes the adaptive integrator's steps differ: agreement is to the integrator tolerance
+    np.testing.assert_allclose(got_obj, want_obj, rtol=0, atol=1e-5)
+    assert abs(want_obj[1] - POSE["y"]) > 1e-4  # the pushed object moved
+
+
+def test_ssp_runs_in_fmpy_and_matches_a_python_master(fmus, models_dir, tmp_path):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    ssp = export_ssp(models_dir / "arm_4link.yaml", models_dir / "square_200g.yaml", tmp_path,
+                     object_pose=(0.3, 0.12, 0.0))
+    pset = ssp_parameter_set(ssp)
+    assert any(p.name == "object.y" and float(p.value) == 0.12 for p in pset.parameters)
+    tau = 0.3
+    res = simulate_ssp(str(ssp), stop_time=0.2, step_size=1e-3, parameter_set=pset,
+                       input={f"tau_cmd[{i}]": (lambda t: tau) for i in range(1, 5)})
+    # the stiff contact throws the light object off within a step, so the pose shows the push best
+    assert np.ptp(res["object.pose.y"]) > 1e-3 and np.ptp(res["object.pose.x"]) > 1e-3
+
+    # the same Jacobi iteration by hand: both FMUs step with the other's last outputs
+    arm_m = load_arm(models_dir / "arm_4link.yaml").ode_model()
+    to_obj = [v.name for v in arm_m.outputs if v.name.startswith("point")]
+    to_arm = [v.name for v in arm_m.inputs if v.name.startswith(("f_contact", "p_contact"))]
+    arm_fmu = build_fmu(arm_m, 2, "cs")
+    with zipfile.ZipFile(ssp) as zf:
+        name = next(n for n in zf.namelist() if n.startswith("resources/object") and n.endswith(".fmu"))
+        zf.extract(name, tmp_path)
+        obj_fmu = tmp_path / name
+    arm_s = FmuStepper(arm_fmu, [f"tau_cmd[{i}]" for i in range(1, 5)] + to_arm, to_obj)
+    obj_s = FmuStepper(obj_fmu, to_obj, to_arm + ["pose.y"])
+    try:
+        arm_s.u[:] = 0.0  # fmpy passes system inputs on through connections after the first step
+        obj_s.u[:] = 0.0
+        ys = []
+        for _ in range(200):
+            ya = arm_s.step(1e-3).copy()
+            yo = obj_s.step(1e-3).copy()
+            arm_s.u[:4] = tau
+            arm_s.u[4:] = yo[:-1]
+            obj_s.u[:] = ya
+            ys.append(yo[-1])
+    finally:
+        arm_s.close()
+        obj_s.close()
+    np.testing.assert_allclose(res["object.pose.y"], ys, rtol=0, atol=1e-12)
+
+
+def test_export_command_writes_named_fmu(fmus, models_dir, tmp_path, capsys):
+    assert main(["export", str(models_dir / "arm_4link.yaml"), "--fmi", "3", "--kind", "cs", "-o",
+                 str(tmp_path)]) == 0
+    printed = capsys.readouterr().out.strip()
+    assert printed == str(tmp_path / "arm_4link_fmi3_cs.fmu") and (tmp_path / "arm_4link_fmi3_cs.fmu").is_file()
+    assert main(["export", str(models_dir / "square_200g.yaml"), "--fmi", "2", "--kind", "me", "-o",
+                 str(tmp_path)]) == 0
+    assert (tmp_path / "object_k4_l4_fmi2_me.fmu").is_file()
+    assert not list(tmp_path.glob(".*part"))
+
+
+def test_export_command_rejects_a_non_model_file(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nfoo: 1\n")
+    assert main(["export", str(bad), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "neither an arm file nor an object file" in err and "as an object" in err
+    assert not list(tmp_path.glob("*.fmu"))
+
+
+def _unique_toy(name):
+    from conftest import toy_pendulum_model
+
+    m = toy_pendulum_model()
+    m.name = name
+    return m
+
+
+def test_missing_compiler_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv("CC", raising=False)
+    obuild.find_c_compiler.cache_clear()
+    import octocosim.fmu.build as fbuild
+
+    fbuild._compiler_id.cache_clear()
+    try:
+        with pytest.raises(CompilerError, match="no C compiler"):
+            build_fmu(_unique_toy("nocc"), 2, "cs", tmp_path / "out")
+    finally:
+        obuild.find_c_compiler.cache_clear()
+        fbuild._compiler_id.cache_clear()
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+def test_interrupted_build_leaves_nothing(tmp_path, monkeypatch):
+    import octocosim.fmu.build as fbuild
+
+    monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path / "cache"))
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fbuild, "compile_shared_library", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        build_fmu(_unique_toy("interrupted"), 3, "me", tmp_path / "out")
+    leftovers = [p for p in (tmp_path / "cache").rglob("*")] if (tmp_path / "cache").exists() else []
+    assert [p for p in leftovers if p.is_file()] == []
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+    monkeypatch.undo()
+    monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path / "cache"))
+    path = build_fmu(_unique_toy("interrupted"), 3, "me", tmp_path / "out")  # and a retry succeeds
+    assert path.name == "interrupted_fmi3_me.fmu"
