@@ -146,9 +146,9 @@ def test_simulation_matches_casadi(fmus, fmu_models, key, version, kind):
     if kind == "me":
         opts = [dict(relative_tolerance=1e-10)]
         bounds = [1e-6]
-    else:  # documented: default solver.rtol=1e-6 keeps 2 s of free motion within 1e-4 rad; 1e-10 within 1e-6
+    else:  # the defaults (rtol 1e-6, atol 1e-8) measured 6e-9 rad on the arm; tightened, 1e-11 rad
         opts = [dict(), dict(start_values={"solver.rtol": 1e-10, "solver.atol": 1e-12})]
-        bounds = [1e-4, 1e-6]
+        bounds = [1e-6, 1e-8]
     for opt, bound in zip(opts, bounds):
         res = simulate_fmu(str(fmus[(key, version, kind)]), stop_time=T, output_interval=dt,
                            input=_fmpy_input(names, tk, uk), output=angle_names, **opt)
