@@ -268,15 +268,18 @@ def object_dynamics_function() -> ca.Function:
                        ["state", "wrench", "params"], ["xdot"])
 
 
-def object_state(pose: Sequence[float] = (0.0, 0.0, 0.0), twist: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-    """State vector (x, y, heading, vx, vy, omega) of the object model.
+def object_state(pose: Sequence[float] = (0.0, 0.0, 0.0), twist: Sequence[float] = (0.0, 0.0, 0.0),
+                 n_links: int = 0) -> np.ndarray:
+    """State vector of the object model: (x, y, heading, vx, vy, omega), then ``5 n_links`` zero impulse states.
 
     Examples
     --------
     >>> object_state((0.3, 0.0, 0.1)).tolist()
     [0.3, 0.0, 0.1, 0.0, 0.0, 0.0]
+    >>> object_state(n_links=2).shape
+    (16,)
     """
-    return np.array([*pose, *twist], dtype=float)
+    return np.array([*pose, *twist, *([0.0] * (5 * n_links))], dtype=float)
 
 
 def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[float] = 0.01) -> OdeModel:
@@ -297,14 +300,14 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     >>> m = object_model(spec, 4)
     >>> m.check()
     >>> m.name, len(m.states), len(m.inputs), len(m.outputs)
-    ('object_k4_l4', 6, 20, 27)
+    ('object_k4_l4', 26, 20, 27)
     """
     sizes = spec.piece_sizes
     n = int(n_links)
     if n < 1:
         raise ValueError(f"object_model: n_links={n_links}; needs >= 1")
     sym = ca.SX.sym
-    X = sym("x", 6)
+    X = sym("x", 6 + 5 * n)
     U = sym("u", 4 * (n + 1))
     items = spec.parameter_items(n, link_radius)
     P = sym("p", len(items))
@@ -339,12 +342,24 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
         # Newton's third law, with the torque taken at the same point as the link's force.
         wrench = wrench + ca.vertcat(-total[0], -total[1], _cross(point - pose[0:2], -total))
     oprm = ca.vertcat(*(prm(name) for name in OBJECT_PARAMETERS))
-    xdot = _object_dynamics(X, wrench, oprm)
+    # Impulse states: each link's force integrated over time, and its force-weighted point, so that
+    # a co-simulation master can hand the arm the force averaged over a communication step, which
+    # passes on every bit of momentum the object received, however briefly a stiff contact lasted.
+    mags = [ca.sqrt(ca.dot(f, f) + 1e-18) - 1e-9 for f in forces]
+    xdot = ca.vertcat(_object_dynamics(X[:6], wrench, oprm), *forces,
+                      *[m * pt for m, pt in zip(mags, points)], *mags)
     y = ca.vertcat(X[0], X[1], X[2], *forces, *points, *depths, *flags)
 
     states = [Variable("x", 0.0, "m", "centroid x (world)"), Variable("y", 0.0, "m", "centroid y (world)"),
               Variable("heading", 0.0, "rad", "body x axis angle"), Variable("vx", 0.0, "m/s", "centroid velocity x"),
               Variable("vy", 0.0, "m/s", "centroid velocity y"), Variable("omega", 0.0, "rad/s", "angular velocity")]
+    states += [Variable(f"impulse[{i}].{ax}", 0.0, "N.s", f"time integral of the contact force on link {i}")
+               for i in range(1, n + 1) for ax in "xy"]
+    states += [Variable(f"impulse_point[{i}].{ax}", 0.0, "N.m.s",
+                        f"time integral of |force| times point of application, link {i}")
+               for i in range(1, n + 1) for ax in "xy"]
+    states += [Variable(f"impulse_weight[{i}]", 0.0, "N.s", f"time integral of |force| on link {i}")
+               for i in range(1, n + 1)]
     inputs = [Variable(f"point[{j}].{ax}", 0.0, "m", f"arm chain point {j} (0 = base, {n} = tip), world")
               for j in range(n + 1) for ax in "xy"]
     inputs += [Variable(f"point_velocity[{j}].{ax}", 0.0, "m/s", f"velocity of arm chain point {j}, world")

@@ -27,7 +27,9 @@ __all__ = [
     "joint_to_tip_stiffness",
     "ImpedanceGains",
     "impedance_gains",
+    "controller_function",
     "JointImpedanceController",
+    "ReferenceModel",
 ]
 
 
@@ -101,48 +103,208 @@ def arm_parameter(arm, name: str) -> np.ndarray:
     return np.array([arm.p[names.index(f"{name}[{i + 1}]")] for i in range(arm.n)], dtype=float)
 
 
+def controller_function(arm) -> "ca.Function":
+    """The control law of one period as a CasADi function, for code generation.
+
+    ``ctrl(q, qd, tau_meas, q_ref, qd_ref, qdd_ref, state, gains, p) -> (tau_cmd, state_next, tau_des)``
+    where ``state = [integral(e) (n), e_prev (n)]``, ``gains = [K (n), B (n),
+    limit (n), kp, ki, kd, dt, feed_forward]`` and ``p`` is the arm's parameter
+    vector.  Gains are inputs, so changing them needs no new compilation.
+    """
+    import casadi as ca
+
+    n = arm.n
+    sym = ca.SX.sym
+    q, qd, tm, qr, qdr, qddr = (sym(k, n) for k in ("q", "qd", "tau_meas", "q_ref", "qd_ref", "qdd_ref"))
+    st = sym("state", 2 * n)
+    g = sym("gains", 3 * n + 5)
+    p = sym("p", len(arm.p))
+    K, B, lim = g[:n], g[n:2 * n], g[2 * n:3 * n]
+    kp, ki, kd, dt, ff = (g[3 * n + k] for k in range(5))
+    tau = K * (qr - q) + B * (qdr - qd) + ff * arm.functions.rnea(qr, qdr, qddr, p, ca.SX.zeros(n, 4))
+    err = tau - tm
+    # Anti-windup: the integral alone may never ask for more than the motor has.
+    wind = lim / ca.fmax(ki, 1e-12)
+    integ = ca.fmin(ca.fmax(st[:n] + err * dt, -wind), wind)
+    cmd = tau + kp * err + ki * integ + kd * (err - st[n:]) / dt
+    cmd = ca.fmin(ca.fmax(cmd, -lim), lim)
+    return ca.Function("impedance_control", [q, qd, tm, qr, qdr, qddr, st, g, p],
+                       [cmd, ca.vertcat(integ, err), tau],
+                       ["q", "qd", "tau_meas", "q_ref", "qd_ref", "qdd_ref", "state", "gains", "p"],
+                       ["tau_cmd", "state_next", "tau_des"])
+
+
+def _gain_vector(gains: ImpedanceGains, dt: float, feed_forward: bool) -> np.ndarray:
+    return np.concatenate([gains.stiffness, gains.damping, gains.torque_limit,
+                           [gains.torque_kp, gains.torque_ki, gains.torque_kd, dt, 1.0 if feed_forward else 0.0]])
+
+
 class JointImpedanceController:
     """Discrete controller: feed-forward RNE + joint impedance + torque PID.
+
+    The law (:func:`controller_function`) runs as generated C, one foreign
+    call per period.
 
     Parameters
     ----------
     arm : octocosim.Arm
-        Its compiled inverse dynamics gives the feed-forward.
+        Its recursive Newton-Euler dynamics give the feed-forward.
     gains : ImpedanceGains
     dt : float
         Control period, s.
     feed_forward : bool
         Add the computed torque of the reference motion.
+
+    Examples
+    --------
+    >>> from octocosim.arm import example_arm
+    >>> arm = example_arm(2)
+    >>> ctrl = JointImpedanceController(arm, impedance_gains(arm), 0.001)
+    >>> z = np.zeros(2)
+    >>> ctrl(z, z, z, np.array([0.01, 0.0]), z, z).round(4).tolist()   # K e (1 + kp) + ki e dt
+    [0.0243, 0.0]
     """
 
     def __init__(self, arm, gains: ImpedanceGains, dt: float, feed_forward: bool = True):
+        from .codegen import compile_functions
+
         self.arm = arm
         self.gains = gains
         self.dt = float(dt)
         self.feed_forward = feed_forward
-        self._zeros = np.zeros(arm.n)
+        (self._f,) = compile_functions([controller_function(arm)], f"impedance_control{arm.n}")
+        ins = self._f.inputs
+        self._q, self._qd, self._tm, self._qr, self._qdr, self._qddr, self._state = ins[:7]
+        ins[7][:] = _gain_vector(gains, dt, feed_forward)
+        ins[8][:] = arm.p
+        self._call = self._f.raw_call
+        self._out_cmd, self._out_state, self._out_tau = self._f.outputs
         self.reset()
 
     def reset(self) -> None:
         """Forget the torque loop's integral and previous error."""
-        self.integral = np.zeros(self.arm.n)
-        self.prev_error = np.zeros(self.arm.n)
-        self.tau_des = np.zeros(self.arm.n)
+        self._state[:] = 0.0
+
+    @property
+    def tau_des(self) -> np.ndarray:
+        """Desired joint torque of the last period (feed-forward plus impedance)."""
+        return self._out_tau
+
+    @property
+    def integral(self) -> np.ndarray:
+        return self._state[: self.arm.n]
+
+    @property
+    def state(self) -> np.ndarray:
+        """The torque loop's memory: integral of the error, then the previous error."""
+        return self._state
 
     def __call__(self, q, qd, tau_meas, q_ref, qd_ref, qdd_ref) -> np.ndarray:
         """Motor command for one control period."""
-        g = self.gains
-        tau = g.stiffness * (q_ref - q) + g.damping * (qd_ref - qd)
-        if self.feed_forward:
-            tau = tau + self.arm.inverse_dynamics(q_ref, qd_ref, qdd_ref)
-        self.tau_des = tau
-        err = tau - tau_meas
-        lim = g.torque_limit
-        # Anti-windup: the integral alone may never ask for more than the motor has.
-        if g.torque_ki > 0.0:
-            self.integral = np.clip(self.integral + err * self.dt, -lim / g.torque_ki, lim / g.torque_ki)
-        cmd = tau + g.torque_kp * err + g.torque_ki * self.integral
-        if g.torque_kd:
-            cmd = cmd + g.torque_kd * (err - self.prev_error) / self.dt
-        self.prev_error = err
-        return np.clip(cmd, -lim, lim)
+        self._q[:] = q
+        self._qd[:] = qd
+        self._tm[:] = tau_meas
+        self._qr[:] = q_ref
+        self._qdr[:] = qd_ref
+        self._qddr[:] = qdd_ref
+        if self._call():
+            raise RuntimeError("impedance_control failed")
+        self._state[:] = self._out_state
+        return self._out_cmd
+
+
+class ReferenceModel:
+    """The model reference of the contact detector (paper Section 2.1).
+
+    A copy of the controlled arm in free space: the nominal arm model, driven
+    by the same controller and the same reference, with no contact force.
+    Its joint angles are what the arm would do untouched; the detector
+    compares them with the measured angles.  One period is a single
+    generated-C call: the control law, then ``substeps`` classical
+    Runge-Kutta steps of the arm model with the command held.
+
+    Parameters
+    ----------
+    arm : octocosim.Arm
+    gains : ImpedanceGains
+    dt : float
+    feed_forward : bool
+    substeps : int
+    """
+
+    def __init__(self, arm, gains: ImpedanceGains, dt: float, feed_forward: bool = True, substeps: int = 8):
+        import casadi as ca
+
+        from .codegen import compile_functions
+
+        n = arm.n
+        model = arm.ode_model()
+        ctrl = controller_function(arm)
+        x = ca.SX.sym("x", 3 * n)
+        refs = ca.SX.sym("refs", 3 * n)
+        st = ca.SX.sym("state", 2 * n)
+        g = ca.SX.sym("gains", 3 * n + 5)
+        p = ca.SX.sym("p", len(arm.p))
+        y = model.out(x, ca.SX.zeros(len(model.inputs)), p)
+        cmd, st_next, _ = ctrl(y[:n], y[n:2 * n], y[2 * n:3 * n], refs[:n], refs[n:2 * n], refs[2 * n:], st, g, p)
+        u = ca.vertcat(cmd, ca.SX.zeros(len(model.inputs) - n))
+        h = dt / substeps
+        xk = x
+        for _ in range(substeps):
+            k1 = model.rhs(xk, u, p)
+            k2 = model.rhs(xk + h / 2 * k1, u, p)
+            k3 = model.rhs(xk + h / 2 * k2, u, p)
+            k4 = model.rhs(xk + h * k3, u, p)
+            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        fun = ca.Function("reference_model", [x, refs, st, g, p], [xk, st_next])
+        (self._f,) = compile_functions([fun], f"reference_model{n}_{substeps}")
+        self._x, self._refs, self._st = self._f.inputs[:3]
+        self._f.inputs[3][:] = _gain_vector(gains, dt, feed_forward)
+        self._f.inputs[4][:] = arm.p
+        self._call = self._f.raw_call
+        self._out_x, self._out_st = self._f.outputs
+        self.n = n
+        from .arm import arm_parameter_names
+
+        self._friction = (arm_parameter(arm, "viscous"), arm_parameter(arm, "coulomb"),
+                          float(arm.p[arm_parameter_names(n).index("coulomb_velocity")]))
+
+    @property
+    def q(self) -> np.ndarray:
+        """The model's joint angles."""
+        return self._x[: self.n]
+
+    def sync(self, q, qd, tau_meas, controller_state=None, joints=None) -> None:
+        """Take the measured state (all joints, or only the 0-based `joints`).
+
+        Called for every joint when a sweep begins, and for the joints that
+        do not move on every period: the model then predicts the moving
+        joint's free response given where the rest of the arm really is, so
+        a contact held by another joint does not pollute its prediction.
+        """
+        n = self.n
+        visc, coul, cv = self._friction
+        sel = slice(None) if joints is None else joints
+        x = self._x
+        x[:n][sel] = np.asarray(q)[sel]
+        x[n:2 * n][sel] = np.asarray(qd)[sel]
+        # The torque sensor reads the motor torque less joint friction; the model's state is the motor torque.
+        qd_sel = np.asarray(qd)[sel]
+        x[2 * n:][sel] = np.asarray(tau_meas)[sel] + visc[sel] * qd_sel + coul[sel] * np.tanh(qd_sel / cv)
+        if joints is None:
+            self._st[:] = 0.0 if controller_state is None else controller_state
+        elif controller_state is not None:
+            self._st[:n][sel] = controller_state[:n][sel]
+            self._st[n:][sel] = controller_state[n:][sel]
+
+    def step(self, q_ref, qd_ref, qdd_ref) -> np.ndarray:
+        """Advance one period under the reference; returns the model's joint angles."""
+        n = self.n
+        self._refs[:n] = q_ref
+        self._refs[n:2 * n] = qd_ref
+        self._refs[2 * n:] = qdd_ref
+        if self._call():
+            raise RuntimeError("reference_model failed")
+        self._x[:] = self._out_x
+        self._st[:] = self._out_st
+        return self._x[:n]

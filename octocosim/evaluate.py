@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import GeometryError
 
-__all__ = ["area_error", "intersection_over_union", "volume_error", "volume_intersection_over_union",
+__all__ = ["detection_scores", "area_error", "intersection_over_union", "volume_error", "volume_intersection_over_union",
            "convex_volume_intersection"]
 
 
@@ -179,3 +179,73 @@ def volume_intersection_over_union(generated, actual) -> float:
     gen, act = _convex(generated, "generated"), _convex(actual, "actual")
     inter = convex_volume_intersection(gen, act)
     return float(inter / (gen.volume + act.volume - inter))
+
+
+def detection_scores(sweeps, truth: np.ndarray, tolerance: float = 0.02) -> dict:
+    """Score detected contacts against the object model's ground truth.
+
+    Each sweep of joint j is judged by whether any link from j to the tip
+    truly touched the object while it moved.  A sweep that ended on a
+    detection is a true positive if such a contact existed at the detection
+    time or within `tolerance` seconds before it, else a false positive; a
+    sweep that ran to its end although a contact occurred is a false
+    negative.
+
+    Two delays are reported for the true positives.  ``max_delay`` and
+    ``mean_delay`` run from the first touch in the sweep (depth > 0), which
+    includes contacts that graze the link and barely resist it.
+    ``max_loaded_delay`` runs from the first moment the contact's torque
+    about the moving joint reached what the joint's impedance spring gives
+    at the detection threshold (the ``loaded`` column, set by the runner):
+    from then on the contact is detectable in principle, so this delay is
+    the detector's own.
+
+    Parameters
+    ----------
+    sweeps : list of SweepRecord
+    truth : array, shape (steps, 3 + n)
+        Per control step: time, moving joint (0-based, -1 if none), loaded
+        (0/1), then the n links' true contact flags.
+
+    Examples
+    --------
+    >>> from octocosim.octograsp import SweepRecord
+    >>> t = np.arange(0, 1.0, 0.001)
+    >>> flags = (t >= 0.5).astype(float)
+    >>> loaded = (t >= 0.505).astype(float)
+    >>> truth = np.column_stack([t, np.zeros_like(t), loaded, flags])
+    >>> s = detection_scores([SweepRecord(0, 0, 1, 0.0, 0.51, "contact")], truth)
+    >>> s["precision"], s["recall"], round(s["max_delay"], 3), round(s["max_loaded_delay"], 3)
+    (1.0, 1.0, 0.01, 0.005)
+    """
+    tp = fp = fn = 0
+    delays, loaded_delays = [], []
+    t = truth[:, 0] if len(truth) else np.zeros(0)
+    for s in sweeps:
+        if s.ended_by == "running":
+            continue
+        j = s.joint - 1
+        window = (t >= s.t_start - 1e-9) & (t <= s.t_end + 1e-9)
+        touching = truth[window, 3 + j:].any(axis=1) if window.any() else np.zeros(0, bool)
+        if s.ended_by == "contact":
+            recent = window & (t >= s.t_end - tolerance - 1e-9)
+            if truth[recent, 3 + j:].any():
+                tp += 1
+                tw = t[window]
+                delays.append(float(s.t_end - tw[np.argmax(touching)]))
+                loaded = truth[window, 2] > 0
+                if loaded.any():
+                    loaded_delays.append(float(s.t_end - tw[np.argmax(loaded)]))
+            else:
+                fp += 1
+        elif touching.any():
+            fn += 1
+
+    def stat(f, xs):
+        return float(f(xs)) if xs else float("nan")
+
+    return {"true_positives": tp, "false_positives": fp, "false_negatives": fn,
+            "precision": tp / (tp + fp) if tp + fp else float("nan"),
+            "recall": tp / (tp + fn) if tp + fn else float("nan"),
+            "max_delay": stat(max, delays), "mean_delay": stat(np.mean, delays),
+            "max_loaded_delay": stat(max, loaded_delays), "mean_loaded_delay": stat(np.mean, loaded_delays)}

@@ -33,7 +33,7 @@ import numpy as np
 
 from .errors import FMUError
 
-__all__ = ["FMUInstance", "CoSimulation", "ModelExchangeSimulation", "connect_by_name"]
+__all__ = ["FMUInstance", "CoSimulation", "ModelExchangeSimulation", "connect_by_name", "impulse_names"]
 
 _STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
@@ -224,28 +224,59 @@ def _coupling(arm: FMUInstance, obj: FMUInstance):
     return a_out, o_in, o_out, a_in
 
 
+def impulse_names(n_links: int) -> list[str]:
+    """Names of the object model's impulse states, in the order :class:`CoSimulation` reads them."""
+    names = [f"impulse[{i}].{a}" for i in range(1, n_links + 1) for a in "xy"]
+    names += [f"impulse_point[{i}].{a}" for i in range(1, n_links + 1) for a in "xy"]
+    return names + [f"impulse_weight[{i}]" for i in range(1, n_links + 1)]
+
+
 class CoSimulation:
     """Arm and object co-simulation FMUs stepped at a fixed communication step.
 
     Parameters
     ----------
     arm, obj : FMUInstance
-        Co-simulation instances; the arm's first ``n`` inputs are the motor
+        Co-simulation instances; the arm's first `n_cmd` inputs are the motor
         commands, the rest are fed from the object's outputs by name.
     h : float
         Communication step, s.
     mode : {'gauss-seidel', 'jacobi'}
     order : tuple of {'arm', 'object'}
         Gauss-Seidel order.
+    coupling : {'impulse', 'sample'}
+        How the contact force reaches the arm.  ``'sample'`` passes the force
+        at the communication point.  ``'impulse'`` (default, needs the object's
+        impulse states among `obj`'s outputs) passes the force averaged over
+        the object's last step, and the force-weighted mean point: a contact
+        stiffer than the communication step can resolve may start and end
+        within one step, and sampling would then lose its momentum; the
+        average hands the arm exactly the impulse the object received.
     """
 
     def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int,
-                 mode: str = "gauss-seidel", order=("arm", "object")):
+                 mode: str = "gauss-seidel", order=("arm", "object"), coupling: str = "impulse"):
         self.arm, self.obj, self.h, self.mode = arm, obj, float(h), mode
         self.order = tuple(order)
         self.n_cmd = n_cmd
         self._a_out, self._o_in, self._o_out, self._a_in = _coupling(arm, obj)
         self.t = 0.0
+        self.coupling = coupling
+        if coupling == "impulse":
+            n = sum(1 for name in arm.input_names if name.startswith("f_contact[")) // 2
+            names = impulse_names(n)
+            missing = [m for m in names if m not in obj.output_names]
+            if missing:
+                raise FMUError(f"impulse coupling needs the object's {missing[0]} (and {len(missing) - 1} more)")
+            self._imp = np.array([obj.output_names.index(m) for m in names])
+            self._f_in = np.array([arm.input_names.index(f"f_contact[{i}].{a}") for i in range(1, n + 1)
+                                   for a in "xy"])
+            self._p_in = np.array([arm.input_names.index(f"p_contact[{i}].{a}") for i in range(1, n + 1)
+                                   for a in "xy"])
+            self._p_out = np.array([obj.output_names.index(f"p_contact[{i}].{a}") for i in range(1, n + 1)
+                                    for a in "xy"])
+            self._n = n
+            self._last = obj.outputs[self._imp].copy()
         self._push_arm_to_object()
         self._push_object_to_arm()
 
@@ -260,8 +291,18 @@ class CoSimulation:
     def _push_arm_to_object(self):
         self.obj.inputs[self._o_in] = self.arm.outputs[self._a_out]
 
-    def _push_object_to_arm(self):
+    def _push_object_to_arm(self, averaged: bool = False):
         self.arm.inputs[self._a_in] = self.obj.outputs[self._o_out]
+        if averaged and self.coupling == "impulse":
+            now = self.obj.outputs[self._imp]
+            delta = now - self._last
+            self._last = now.copy()
+            n = self._n
+            self.arm.inputs[self._f_in] = delta[:2 * n] / self.h
+            weight = delta[4 * n:]
+            point = delta[2 * n:4 * n].reshape(n, 2) / np.maximum(weight, 1e-300)[:, None]
+            inst = self.obj.outputs[self._p_out].reshape(n, 2)
+            self.arm.inputs[self._p_in] = np.where((weight > 1e-12)[:, None], point, inst).ravel()
 
     def step(self, tau_cmd: np.ndarray) -> None:
         """Advance both FMUs by one communication step with motor command `tau_cmd`."""
@@ -273,18 +314,18 @@ class CoSimulation:
             arm.do_step(h)
             obj.do_step(h)
             self._push_arm_to_object()
-            self._push_object_to_arm()
+            self._push_object_to_arm(averaged=True)
         elif self.order[0] == "arm":
             arm.write_inputs()
             arm.do_step(h)
             self._push_arm_to_object()
             obj.write_inputs()
             obj.do_step(h)
-            self._push_object_to_arm()
+            self._push_object_to_arm(averaged=True)
         else:
             obj.write_inputs()
             obj.do_step(h)
-            self._push_object_to_arm()
+            self._push_object_to_arm(averaged=True)
             arm.write_inputs()
             arm.do_step(h)
             self._push_arm_to_object()

@@ -92,7 +92,7 @@ class Detection:
     attempt: int
     joint: int  # 1-based
     q: list[float]
-    error: float
+    level: float  # the detector's largest error over threshold at detection (> 1)
 
 
 @dataclass
@@ -111,28 +111,44 @@ class SweepRecord:
 class ContactDetector:
     """Model-reference contact detection (paper Section 2.1).
 
-    The reference model is the controlled arm's free response, which tracks
-    the reference closely; a joint whose error ``|q_ref - q|`` stays above
-    its threshold for ``hold_steps`` consecutive control steps is in contact.
+    The errors are the reference model's angles (the controlled arm's free
+    response, :class:`octocosim.control.ReferenceModel`) minus the measured
+    angles.  While joint j sweeps, a contact on any link it moves (j to the
+    tip) holds joint j back, or bends the compliant joints beyond it, so the
+    detector watches joint j's error in the direction of the sweep (a
+    positive lag) and the magnitude of the errors of the joints beyond it.
+    When the largest of these, each divided by its joint's threshold,
+    stays above 1 for ``hold_steps`` consecutive control steps, contact is
+    declared.
 
     Examples
     --------
     >>> d = ContactDetector(np.array([0.01, 0.01]), hold_steps=2)
-    >>> [d.update(1, 0.02) for _ in range(3)]
+    >>> [d.update(0, np.array([0.02, 0.0])) for _ in range(3)]
     [False, True, True]
+    >>> d.reset(); d.update(0, np.array([-0.05, 0.0])), d.update(0, np.array([-0.05, 0.0]))  # ahead: no contact
+    (False, False)
+    >>> d.reset(); d.update(0, np.array([0.0, -0.03])), d.update(0, np.array([0.0, -0.03]))  # a distal joint bent
+    (False, True)
     """
 
     def __init__(self, thresholds: np.ndarray, hold_steps: int = 3):
         self.thresholds = np.asarray(thresholds, dtype=float)
         self.hold_steps = int(hold_steps)
         self._count = 0
+        self.level = 0.0
 
     def reset(self) -> None:
         self._count = 0
 
-    def update(self, joint: int, error: float) -> bool:
-        """Feed the moving joint's (0-based) error; True once contact is declared."""
-        if abs(error) > self.thresholds[joint]:
+    def update(self, joint: int, errors: np.ndarray) -> bool:
+        """Feed all joints' errors, the moving (0-based) joint's signed so that a lag is positive.
+
+        Returns True once contact is declared.
+        """
+        self.level = float(max(errors[joint] / self.thresholds[joint],
+                               np.max(np.abs(errors[joint + 1:]) / self.thresholds[joint + 1:], initial=0.0)))
+        if self.level > 1.0:
             self._count += 1
         else:
             self._count = 0
@@ -148,6 +164,7 @@ class _Move:
     q_from: Optional[np.ndarray] = None
     q_to: Optional[np.ndarray] = None
     profile: object = None
+    direction: float = 1.0
 
 
 @dataclass
@@ -179,6 +196,7 @@ class OctograspSequence:
         self._base_contact: Optional[float] = None
         self._move: Optional[_Move] = None
         self.q_ref = np.zeros(self.n)
+        self._q_meas = np.zeros(self.n)
         self.qd_ref = np.zeros(self.n)
         self.qdd_ref = np.zeros(self.n)
 
@@ -195,6 +213,7 @@ class OctograspSequence:
 
     def start_position(self, t: float, q: np.ndarray, position: int) -> None:
         """Begin a base position: straighten from the measured configuration `q`."""
+        self._q_meas = np.array(q, dtype=float)
         self.position = position
         self.attempt = 0
         self._base_contact = None
@@ -213,25 +232,35 @@ class OctograspSequence:
         self._move = _Move("settle", t, self.config.settle_time, profile=then)
 
     def _start_sweep(self, t: float, joint: int) -> None:
+        # The sweep starts where the joint really is: contact forces may have nudged a held joint.
+        self.q_ref[joint] = self._q_meas[joint]
         limit = self.sweep_limit[joint]
         if joint == 0 and self.attempt > 0:
             reach = self._base_contact if self._base_contact is not None else limit
             limit = min(limit, reach - self.attempt * self.config.back_amount)
         distance = limit - self.q_ref[joint]
         duration, profile = smooth_sweep(distance, self.config.joint_speed, self.config.ramp_time)
-        self._move = _Move("sweep", t, duration, joint=joint, q_from=self.q_ref.copy(), profile=profile)
+        self._move = _Move("sweep", t, duration, joint=joint, q_from=self.q_ref.copy(), profile=profile,
+                           direction=1.0 if distance >= 0 else -1.0)
         self.detector.reset()
         self.sweeps.append(SweepRecord(self.position, self.attempt, joint + 1, t))
+        self.event = "sweep_started"
 
     # -- the step -------------------------------------------------------------
-    def step(self, t: float, q: np.ndarray):
+    def step(self, t: float, q: np.ndarray, q_model: np.ndarray | None = None):
         """References at time `t` given the measured joint angles `q`.
 
+        `q_model` is the reference model's prediction of the angles at `t`
+        (default: the previous reference, i.e. perfect tracking assumed).
+
         Returns ``(q_ref, qd_ref, qdd_ref)``.  Sets :attr:`event` to
-        ``'attempt_done'`` when an end configuration is ready to record and to
-        ``'position_done'`` when the attempts at this base position are over.
+        ``'sweep_started'`` when a joint begins to sweep (the reference model
+        should then start again from the measured state), ``'attempt_done'``
+        when an end configuration is ready to record and ``'position_done'``
+        when the attempts at this base position are over.
         """
         self.event = None
+        self._q_meas = q
         m = self._move
         if m is None or m.kind == "done":
             return self.q_ref, self.qd_ref, self.qdd_ref
@@ -245,14 +274,16 @@ class OctograspSequence:
                 self._after_settle(t, m.profile)
         elif m.kind == "sweep":
             j = m.joint
+            errors = (self.q_ref if q_model is None else q_model) - q
+            errors[j] *= m.direction
             p, v, a = m.profile(tl)
             self.q_ref[j] = m.q_from[j] + p
             self.qd_ref[j] = v
             self.qdd_ref[j] = a
             rec = self.sweeps[-1]
-            if self.detector.update(j, self.q_ref[j] - q[j]):
+            if self.detector.update(j, errors):
                 self.detections.append(Detection(t, self.position, self.attempt, j + 1,
-                                                 [float(x) for x in q], float(self.q_ref[j] - q[j])))
+                                                 [float(x) for x in q], self.detector.level))
                 self.q_ref[j] = q[j]
                 rec.ended_by = "contact"
                 if j == 0 and self.attempt == 0:

@@ -10,69 +10,16 @@ without re-running.
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from .evaluate import detection_scores
 from .fileio import atomic_write, write_json_atomic
 
-__all__ = ["write_results", "print_summary", "make_figures", "report_cli", "compare_cli", "detection_scores"]
-
-
-def detection_scores(sweeps, truth: np.ndarray, tolerance: float = 0.02) -> dict:
-    """Score detected contacts against the object model's ground-truth contact flags.
-
-    Each sweep of joint j is judged by whether any link from j to the tip
-    truly touched the object while it moved.  A sweep that ended on a
-    detection is a true positive if such a contact existed at the detection
-    time or within `tolerance` seconds before it, else a false positive; a
-    sweep that ran to its end although a contact occurred is a false
-    negative.  The delay is the detection time minus the first true contact
-    in the sweep.
-
-    Parameters
-    ----------
-    sweeps : list of SweepRecord
-    truth : array, shape (steps, 2 + n)
-        Per control step: time, moving joint (0-based, -1 if none), then the
-        n links' true contact flags.
-
-    Examples
-    --------
-    >>> from octocosim.octograsp import SweepRecord
-    >>> t = np.arange(0, 1.0, 0.001)
-    >>> flags = (t >= 0.5).astype(float)
-    >>> truth = np.column_stack([t, np.zeros_like(t), flags])
-    >>> s = detection_scores([SweepRecord(0, 0, 1, 0.0, 0.51, "contact")], truth)
-    >>> s["precision"], s["recall"], round(s["max_delay"], 3)
-    (1.0, 1.0, 0.01)
-    """
-    tp = fp = fn = 0
-    delays = []
-    t = truth[:, 0] if len(truth) else np.zeros(0)
-    for s in sweeps:
-        if s.ended_by == "running":
-            continue
-        j = s.joint - 1
-        window = (t >= s.t_start - 1e-9) & (t <= s.t_end + 1e-9)
-        touching = truth[window, 2 + j:].any(axis=1) if window.any() else np.zeros(0, bool)
-        if s.ended_by == "contact":
-            recent = window & (t >= s.t_end - tolerance - 1e-9)
-            if truth[recent, 2 + j:].any():
-                tp += 1
-                delays.append(float(s.t_end - t[window][np.argmax(touching)]))
-            else:
-                fp += 1
-        elif touching.any():
-            fn += 1
-    return {"true_positives": tp, "false_positives": fp, "false_negatives": fn,
-            "precision": tp / (tp + fp) if tp + fp else float("nan"),
-            "recall": tp / (tp + fn) if tp + fn else float("nan"),
-            "max_delay": max(delays) if delays else float("nan"),
-            "mean_delay": float(np.mean(delays)) if delays else float("nan")}
+__all__ = ["write_results", "print_summary", "make_figures", "report_cli", "compare_cli"]
 
 
 def _write_csv(path: Path, header: list[str], rows) -> None:
@@ -99,7 +46,7 @@ def write_results(run, out: Path) -> dict:
 
     out = Path(out)
     n = run.n
-    truth = np.array(run.truth) if run.truth else np.zeros((0, 2 + n))
+    truth = np.array(run.truth) if run.truth else np.zeros((0, 3 + n))
     seq = getattr(run, "sequence", None)
     sweeps = seq.sweeps if seq else []
     detections = seq.detections if seq else []
@@ -109,10 +56,10 @@ def write_results(run, out: Path) -> dict:
     rows = []
     for d in detections:
         k = int(np.searchsorted(truth[:, 0], d.t - 1e-12)) if len(truth) else 0
-        flags = truth[min(k, len(truth) - 1), 2:] if len(truth) else np.zeros(n)
-        rows.append([d.t, d.position + 1, d.attempt + 1, d.joint, d.error, int(flags[d.joint - 1:].any()),
+        flags = truth[min(k, len(truth) - 1), 3:] if len(truth) else np.zeros(n)
+        rows.append([d.t, d.position + 1, d.attempt + 1, d.joint, d.level, int(flags[d.joint - 1:].any()),
                      " ".join(str(i + 1) for i in np.flatnonzero(flags)), *d.q])
-    _write_csv(out / "contacts.csv", ["t", "position", "attempt", "joint", "error_rad", "true_contact_distal",
+    _write_csv(out / "contacts.csv", ["t", "position", "attempt", "joint", "level", "true_contact_distal",
                                       "true_contact_links"] + [f"q{i + 1}" for i in range(n)], rows)
     _write_csv(out / "sweeps.csv", ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end"],
                [[s.position + 1, s.attempt + 1, s.joint, s.t_start, s.t_end, s.ended_by, s.q_end] for s in sweeps])
@@ -123,7 +70,7 @@ def write_results(run, out: Path) -> dict:
     header = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
               + [f"tau{i + 1}" for i in range(n)] + [f"tau_cmd{i + 1}" for i in range(n)]
               + [f"q_ref{i + 1}" for i in range(n)] + ["object_x", "object_y", "object_heading"]
-              + [f"contact{i + 1}" for i in range(n)])
+              + [f"contact{i + 1}" for i in range(n)] + [f"q_model{i + 1}" for i in range(n)])
     _write_csv(out / "trajectory.csv", header, (r.tolist() for r in run.rows))
 
     recs = [r for r in run.reconstructions if "polygon" in r]
@@ -196,81 +143,103 @@ def print_summary(summary: dict, out: Path) -> None:
 
 
 def make_figures(out: Path) -> list[Path]:
-    """Draw the pictures of a results directory from its files; returns their paths."""
-    import matplotlib
+    """Draw the pictures of a results directory from its files; returns their paths.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from shapely import wkt as shapely_wkt
-    from shapely.geometry import shape
+    See :mod:`octocosim.figures` for what each picture shows.
+    """
+    from .figures import make_figures as _make
 
-    out = Path(out)
-    att = json.loads((out / "attempts.json").read_text())
-    made = []
-    fig, ax = plt.subplots(figsize=(6, 6))
-    truth_poly = None
-    gj = out / "reconstruction.geojson"
-    if gj.exists():
-        feats = json.loads(gj.read_text())["features"]
-        truth_poly = shape(feats[-1]["geometry"])
-    if truth_poly is not None:
-        x, y = truth_poly.exterior.xy
-        ax.plot(x, y, "k--", lw=1.2, label="true object (initial)")
-    cmap = plt.get_cmap("viridis")
-    for k, a in enumerate(att["attempts"]):
-        p = np.array(a["points"])
-        ax.plot(p[:, 0], p[:, 1], "-o", ms=3, lw=1.5, color=cmap(k / max(1, len(att["attempts"]) - 1)),
-                label=f"P{a['position']} attempt {a['attempt']}")
-    if (out / "reconstruction.wkt").exists():
-        poly = shapely_wkt.loads((out / "reconstruction.wkt").read_text())
-        x, y = poly.exterior.xy
-        ax.fill(x, y, color="tab:red", alpha=0.25, label="reconstruction")
-        ax.plot(x, y, color="tab:red", lw=1.5)
-    traj = out / "trajectory.csv"
-    if traj.exists():
-        data = np.genfromtxt(traj, delimiter=",", names=True)
-        if data.size > 1:
-            ax.plot(data["object_x"], data["object_y"], color="k", lw=1, label="object centre path")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title("End configurations and reconstruction")
-    path = out / "end_configurations.png"
-    _save(fig, path)
-    made.append(path)
-    plt.close(fig)
-    return made
+    return _make(out)
 
 
-def _save(fig, path: Path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    with atomic_write(path, "wb") as f:
-        f.write(buf.getvalue())
+def _load_summary(directory) -> dict:
+    from .errors import OctocosimError
+
+    path = Path(directory) / "summary.json"
+    if not path.is_file():
+        raise OctocosimError(f"{directory}: no summary.json (not a results directory of 'octocosim run')")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise OctocosimError(f"{path}: not valid JSON ({e})") from None
 
 
 def report_cli(args) -> int:
-    """``octocosim report DIR``: redraw the pictures from the files."""
-    for p in make_figures(Path(args.directory)):
-        print(f"wrote {p}")
+    """``octocosim report DIR``: rebuild the report from the files, without re-running."""
+    out = Path(args.directory)
+    summary = _load_summary(out)
+    made = make_figures(out)
+    print_summary(summary, out)
+    for p in made:
+        print(f"  wrote {p}")
     return 0
 
 
+def compare_rows(a: dict, b: dict) -> list[tuple[str, object, object]]:
+    """The rows ``octocosim compare`` prints: (label, first value, second value).
+
+    Examples
+    --------
+    >>> a = {"scenario": "s", "area_error_after_attempt": [20.0, 9.0], "object_displacement_max_m": 0.01}
+    >>> b = {"scenario": "t", "area_error_after_attempt": [18.0]}
+    >>> [r for r in compare_rows(a, b) if r[0].startswith("area error after")]
+    [('area error after attempt 1 (%)', 20.0, 18.0), ('area error after attempt 2 (%)', 9.0, None)]
+    """
+    def get(s, *keys):
+        for k in keys:
+            s = s.get(k) if isinstance(s, dict) else None
+        return s
+
+    def mm(v):
+        return None if v is None else 1000.0 * v
+
+    rows = [("scenario", a.get("scenario"), b.get("scenario")), ("status", a.get("status"), b.get("status")),
+            ("mode", a.get("mode"), b.get("mode")), ("links", a.get("n_links"), b.get("n_links")),
+            ("attempts", a.get("attempts"), b.get("attempts"))]
+    ea, eb = a.get("area_error_after_attempt") or [], b.get("area_error_after_attempt") or []
+    for k in range(max(len(ea), len(eb))):
+        rows.append((f"area error after attempt {k + 1} (%)", ea[k] if k < len(ea) else None,
+                     eb[k] if k < len(eb) else None))
+    rows += [("final area error (%)", a.get("area_error"), b.get("area_error")),
+             ("  vs the object's final pose (%)", a.get("area_error_vs_final_pose"),
+              b.get("area_error_vs_final_pose"))]
+    for key, label in (("precision", "detection precision"), ("recall", "detection recall"),
+                       ("false_positives", "false detections"), ("false_negatives", "missed contacts")):
+        rows.append((label, get(a, "detection", key), get(b, "detection", key)))
+    rows += [("detection max delay (ms)", mm(get(a, "detection", "max_delay")), mm(get(b, "detection", "max_delay"))),
+             ("object displacement max (mm)", mm(a.get("object_displacement_max_m")),
+              mm(b.get("object_displacement_max_m")))]
+    fa, fb = a.get("object_final_pose"), b.get("object_final_pose")
+    rows.append(("object final pose", _pose(fa), _pose(fb)))
+    rows += [("simulated time (s)", a.get("simulated_time_s"), b.get("simulated_time_s")),
+             ("wall time (s)", a.get("wall_time_s"), b.get("wall_time_s")),
+             ("real-time factor", a.get("real_time_factor"), b.get("real_time_factor"))]
+    return rows
+
+
+def _pose(p):
+    return None if not p else "(" + ", ".join(f"{v:.4f}" for v in p) + ")"
+
+
 def compare_cli(args) -> int:
-    """``octocosim compare DIR1 DIR2``: two summaries side by side."""
-    a = json.loads((Path(args.first) / "summary.json").read_text())
-    b = json.loads((Path(args.second) / "summary.json").read_text())
-    keys = ["scenario", "status", "attempts", "area_error", "area_error_vs_final_pose",
-            "object_displacement_max_m", "simulated_time_s", "wall_time_s", "real_time_factor"]
-    width = max(len(k) for k in keys)
-    print(f"{'':{width}}  {args.first:>20}  {args.second:>20}")
-    for k in keys:
-        print(f"{k:{width}}  {_fmt(a.get(k)):>20}  {_fmt(b.get(k)):>20}")
+    """``octocosim compare DIR1 DIR2``: two summaries side by side, with the difference."""
+    a, b = _load_summary(args.first), _load_summary(args.second)
+    rows = compare_rows(a, b)
+    width = max(len(r[0]) for r in rows)
+    wa = max(20, len(str(args.first)))
+    wb = max(20, len(str(args.second)))
+    print(f"{'':{width}}  {str(args.first):>{wa}}  {str(args.second):>{wb}}  {'difference':>12}")
+    for label, va, vb in rows:
+        diff = ""
+        if isinstance(va, (int, float)) and isinstance(vb, (int, float)) and not isinstance(va, bool):
+            diff = _fmt(vb - va)
+        print(f"{label:{width}}  {_fmt(va):>{wa}}  {_fmt(vb):>{wb}}  {diff:>12}")
     return 0
 
 
 def _fmt(v) -> str:
+    if v is None:
+        return "-"
     if isinstance(v, float):
         return f"{v:.4g}"
     return str(v)

@@ -108,7 +108,8 @@ class Run:
     def _object_start(self, pose) -> dict:
         x, y, th = pose
         values = dict(self._object_params)
-        values.update({"x": x, "y": y, "heading": th, "vx": 0.0, "vy": 0.0, "omega": 0.0})
+        values.update({v.name: 0.0 for v in self.object_model.states})
+        values.update({"x": x, "y": y, "heading": th})
         return values
 
     def _make_simulation(self, base_pose, q0, object_pose):
@@ -126,8 +127,11 @@ class Run:
         arm_path, obj_path = self._fmu_paths(kind)
         arm = FMUInstance(arm_path, kind, arm_start, [v.name for v in self.arm_model.inputs],
                           [v.name for v in self.arm_model.outputs], instance_name="arm")
+        from .master import impulse_names
+
         obj = FMUInstance(obj_path, kind, obj_start, [v.name for v in self.object_model.inputs],
-                          [v.name for v in self.object_model.outputs], instance_name="object")
+                          [v.name for v in self.object_model.outputs] + impulse_names(self.n),
+                          instance_name="object")
         if kind == "me":
             return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol)
         return CoSimulation(arm, obj, self.h, self.n, mode=s.mode, order=s.order)
@@ -140,11 +144,13 @@ class Run:
 
     # -- controller and detector ------------------------------------------------
     def _controller(self):
-        from .control import JointImpedanceController, impedance_gains
+        """The arm's controller and the detector's reference model (same law, same gains)."""
+        from .control import JointImpedanceController, ReferenceModel, impedance_gains
 
         c = self.scenario.controller
         gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd)
-        return JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward)
+        return (JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward),
+                ReferenceModel(self.arm, gains, self.h, feed_forward=c.feed_forward))
 
     def _sweep_limits(self) -> np.ndarray:
         limit = _per_link(self.arm, "q_max") - 0.05
@@ -155,9 +161,10 @@ class Run:
     def calibrate(self) -> np.ndarray:
         """Detection thresholds from a free-motion run of the arm alone.
 
-        Each joint sweeps as in a grasp with contact forces zero; the
-        threshold is ``margin`` times the largest tracking error seen at that
-        joint while it moved, plus ``floor`` (scenario ``detection``).
+        Each joint sweeps as in a grasp with contact forces zero; a joint's
+        threshold is ``margin`` times the largest error between the reference
+        model and the measured angle seen at that joint while it or a joint
+        before it moved, plus ``floor`` (scenario ``detection``).
         """
         from .octograsp import ContactDetector, OctograspSequence
 
@@ -169,20 +176,27 @@ class Run:
         far = tuple(self.scenario.object_pose)
         sim = self._make_simulation((0.0, 0.0, 0.0), np.zeros(self.n), (far[0] + 100.0, far[1], far[2]))
         try:
-            ctrl = self._controller()
+            ctrl, model = self._controller()
             cfg = self.scenario.sequence.model_copy(update={"attempts_per_position": 1})
-            seq = OctograspSequence(self.n, cfg, ContactDetector(np.full(self.n, np.inf)), self._sweep_limits())
+            # One sweep per joint over at most 1 rad shows the free-motion error without a full attempt's cost.
+            seq = OctograspSequence(self.n, cfg, ContactDetector(np.full(self.n, np.inf)),
+                                    np.minimum(self._sweep_limits(), 1.0))
             seq.start_position(0.0, np.zeros(self.n), 0)
             worst = np.zeros(self.n)
             n = self.n
+            q_model = None
             while seq.phase != "done" and sim.t < 600.0:
                 out = sim.arm_outputs
                 q, qd, tau = out[:n], out[n:2 * n], out[2 * n:3 * n]
-                q_ref, qd_ref, qdd_ref = seq.step(sim.t, q)
+                q_ref, qd_ref, qdd_ref = seq.step(sim.t, q, q_model)
+                if seq.event == "sweep_started":
+                    model.sync(q, qd, tau, ctrl.state)
                 j = seq.moving_joint
-                if j >= 0:
-                    worst[j] = max(worst[j], abs(q_ref[j] - q[j]))
-                sim.step(ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref))
+                if j >= 0 and q_model is not None:
+                    worst[j:] = np.maximum(worst[j:], np.abs(q_model[j:] - q[j:]))
+                cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
+                q_model = model.step(q_ref, qd_ref, qdd_ref)
+                sim.step(cmd)
         finally:
             self._free(sim)
         self.free_motion_error = worst
@@ -207,13 +221,17 @@ class Run:
             self.calibrate()
             self._say(f"detection thresholds (rad): {np.array2string(self.thresholds, precision=4)}")
             detector = ContactDetector(self.thresholds, sc.detection.hold_steps)
+            self._loaded_torque = ctrl_gains_stiffness(self) * self.thresholds
+            self._f_out = self.object_model.index("outputs", "f_contact[1].x")
             self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits())
-            ctrl = self._controller()
+            ctrl, model = self._controller()
             base = tuple(sc.base_pose)
             q0 = self._initial_configuration()
             sim = self.sim = self._make_simulation(base, q0, sc.object_pose)
             self.true_initial = self.object_spec.polygon(sc.object_pose)
             n_obj_pose = 3
+            k = self.object_model.index("outputs", "in_contact[1]")
+            flags = slice(k, k + n)
             rec_every = sc.simulation.record_every
             step = 0
             last_phase = None
@@ -225,6 +243,7 @@ class Run:
                     ctrl.reset()
                 self.base_poses.append(tuple(float(b) for b in base))
                 seq.start_position(sim.t, sim.arm_outputs[:n], position)
+                q_model = None
                 while seq.phase != "done":
                     t = sim.t
                     self.where = {"t": round(t, 6), "position": position + 1, "attempt": seq.attempt + 1,
@@ -233,8 +252,10 @@ class Run:
                         raise _Stop(f"simulated time reached simulation.max_time = {sc.simulation.max_time} s")
                     out = sim.arm_outputs
                     q, qd, tau = out[:n], out[n:2 * n], out[2 * n:3 * n]
-                    q_ref, qd_ref, qdd_ref = seq.step(t, q)
-                    if seq.event == "attempt_done":
+                    q_ref, qd_ref, qdd_ref = seq.step(t, q, q_model)
+                    if seq.event == "sweep_started":
+                        model.sync(q, qd, tau, ctrl.state)
+                    elif seq.event == "attempt_done":
                         self._record_attempt(t, position, seq.attempt, base)
                     key = (seq.phase, seq.moving_joint, seq.attempt)
                     if key != last_phase:
@@ -243,12 +264,15 @@ class Run:
                             self._say(f"t={t:8.3f} s  position {position + 1}/{seq_cfg.positions}  "
                                       f"attempt {seq.attempt + 1}/{seq_cfg.attempts_per_position}  "
                                       f"joint {seq.moving_joint + 1} sweeping")
+                    q_pred = q if q_model is None else q_model.copy()
                     cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
+                    q_model = model.step(q_ref, qd_ref, qdd_ref)
                     objo = sim.object_outputs
-                    self.truth.append(np.concatenate(([t, seq.moving_joint], objo[-n:])))
+                    self.truth.append(np.concatenate(([t, seq.moving_joint, self._loaded(seq.moving_joint, out, objo)],
+                                                      objo[flags])))
                     if step % rec_every == 0:
                         self.rows.append(np.concatenate(([t], q, qd, tau, cmd, q_ref, objo[:n_obj_pose],
-                                                         objo[-n:])))
+                                                         objo[flags], q_pred)))
                     sim.step(cmd)
                     step += 1
                 self._say(f"t={sim.t:8.3f} s  position {position + 1} done")
@@ -267,6 +291,23 @@ class Run:
                                       else tuple(self.scenario.object_pose))
             if sim is not None:
                 self._free(sim)
+
+    def _loaded(self, j: int, arm_out: np.ndarray, obj_out: np.ndarray) -> float:
+        """1 if the true contact torque about moving joint `j` (0-based) reaches K_j times its threshold.
+
+        For evaluation only: it reads the object model's forces, which the
+        sequence never sees.
+        """
+        if j < 0:
+            return 0.0
+        n = self.n
+        k = self._f_out
+        f = obj_out[k:k + 2 * n].reshape(n, 2)[j:]
+        p = obj_out[k + 2 * n:k + 4 * n].reshape(n, 2)[j:]
+        pivot = arm_out[3 * n + 2 * j:3 * n + 2 * j + 2]
+        r = p - pivot
+        torque = float(np.sum(r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]))
+        return 1.0 if abs(torque) >= self._loaded_torque[j] else 0.0
 
     def _initial_configuration(self) -> np.ndarray:
         a = self.scenario.sequence.initial_amplitude
@@ -311,6 +352,14 @@ class Run:
 
 class _Stop(Exception):
     pass
+
+
+def ctrl_gains_stiffness(run) -> np.ndarray:
+    """The joint stiffnesses of `run`'s impedance law."""
+    from .control import impedance_gains
+
+    c = run.scenario.controller
+    return impedance_gains(run.arm, c.tip_stiffness, c.damping_ratio).stiffness
 
 
 def _per_link(arm, name: str) -> np.ndarray:

@@ -29,12 +29,13 @@ def _coupled(spec, overrides=None, link_radius=ARM_LINK_RADIUS, mc=ARM_LINK_MASS
     pu = ca.vertcat(-u[1], u[0])
     h = length / 2
     U = ca.vertcat(c - h * u, c + h * u, v - h * w * pu, v + h * w * pu)
-    y = model.out(xo, U, p)
+    xo_full = ca.vertcat(xo, ca.DM.zeros(len(model.states) - 6))  # impulse states start at zero
+    y = model.out(xo_full, U, p)
     f, pt, depth = y[3:5], y[5:7], y[7]
     r = pt - c
     xdot_c = ca.vertcat(v, w, (f + push) / mc, (r[0] * f[1] - r[1] * f[0]) / Ic)
     x = ca.vertcat(xc, xo, ca.SX.sym("work"))
-    ode = ca.vertcat(xdot_c, model.rhs(xo, U, p), ca.dot(push, v))
+    ode = ca.vertcat(xdot_c, model.rhs(xo_full, U, p)[:6], ca.dot(push, v))
     k, e = p[model.index("parameters", "contact_stiffness")], p[model.index("parameters", "contact_exponent")]
     mo, Io = p[model.index("parameters", "mass")], p[model.index("parameters", "inertia")]
     energy = (0.5 * mc * ca.dot(v, v) + 0.5 * Ic * w ** 2 + 0.5 * mo * ca.dot(xo[3:5], xo[3:5])

@@ -19,7 +19,8 @@ def square(models_dir):
 def test_variable_names_are_the_interface(square):
     _, m = square
     m.check()
-    assert [v.name for v in m.states] == ["x", "y", "heading", "vx", "vy", "omega"]
+    assert [v.name for v in m.states][:6] == ["x", "y", "heading", "vx", "vy", "omega"]
+    assert [v.name for v in m.states][6:6 + 2 * N:2] == [f"impulse[{i}].x" for i in range(1, N + 1)]
     assert [v.name for v in m.inputs] == ([f"point[{j}].{a}" for j in range(N + 1) for a in "xy"]
                                           + [f"point_velocity[{j}].{a}" for j in range(N + 1) for a in "xy"])
     names = {v.name for v in m.parameters}
@@ -55,7 +56,7 @@ def test_no_contact_gives_exact_zero_and_a_point_on_the_link(square):
     spec, m = square
     pts = _chain(0.2, [0.0] * N)
     u = np.concatenate([pts.ravel(), np.zeros(2 * (N + 1))])
-    y = np.asarray(m.out(object_state(), u, m.p0)).ravel()
+    y = np.asarray(m.out(object_state(n_links=N), u, m.p0)).ravel()
     for i in range(1, N + 1):
         assert y[m.index("outputs", f"f_contact[{i}].x")] == 0.0 == y[m.index("outputs", f"f_contact[{i}].y")]
         assert y[m.index("outputs", f"in_contact[{i}]")] == 0.0
@@ -64,7 +65,7 @@ def test_no_contact_gives_exact_zero_and_a_point_on_the_link(square):
         a, b = pts[i - 1], pts[i]
         t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
         assert np.linalg.norm(p - (a + t * (b - a))) == pytest.approx(0.01, abs=1e-12)
-    xdot = np.asarray(m.rhs(object_state(), u, m.p0)).ravel()
+    xdot = np.asarray(m.rhs(object_state(n_links=N), u, m.p0)).ravel()
     assert np.all(xdot == 0.0)
 
 
@@ -74,7 +75,7 @@ def test_force_on_object_is_minus_the_forces_on_the_links(square):
     pts = _chain(0.05 + 0.01 - 3e-4, [0.0, 0.0, -0.3, 0.2], base=(-0.15, 0.0))
     vel = np.random.default_rng(1).normal(scale=0.05, size=(N + 1, 2))
     u = np.concatenate([pts.ravel(), vel.ravel()])
-    x = object_state((0.0, 0.0, 0.0), (0.01, -0.02, 0.3))
+    x = object_state((0.0, 0.0, 0.0), (0.01, -0.02, 0.3), n_links=N)
     p = spec.parameter_vector(N, table_mu=0.0)
     y = np.asarray(m.out(x, u, p)).ravel()
     xdot = np.asarray(m.rhs(x, u, p)).ravel()
@@ -100,7 +101,7 @@ def test_l_shape_concave_corner_touches_both_pieces(models_dir):
     delta = 0.01 - 2e-4
     a = corner + delta
     b = a + 0.1 * np.array([1.0, 1.0]) / np.sqrt(2)
-    y = np.asarray(m.out(object_state(), [*a, *b, 0, 0, 0, 0], spec.parameter_vector(1))).ravel()
+    y = np.asarray(m.out(object_state(n_links=1), [*a, *b, 0, 0, 0, 0], spec.parameter_vector(1))).ravel()
     f = y[3:5]
     assert y[m.index("outputs", "in_contact[1]")] == 1.0
     assert y[m.index("outputs", "depth[1]")] == pytest.approx(2e-4, abs=1e-12)
