@@ -15,8 +15,12 @@ reporting, the parameter studies.
 from .errors import *  # noqa: F401,F403
 from .model import *  # noqa: F401,F403
 from .scenario import *  # noqa: F401,F403
+from .armfile import *  # noqa: F401,F403
 from .arm import *  # noqa: F401,F403
+from .codegen import *  # noqa: F401,F403
+from .objectfile import *  # noqa: F401,F403
 from .contact import *  # noqa: F401,F403
+from .fmu import *  # noqa: F401,F403
 from .master import *  # noqa: F401,F403
 from .direct import *  # noqa: F401,F403
 from .control import *  # noqa: F401,F403
