@@ -1,0 +1,23 @@
+# The paper's hardware experiment (Section 6) with the square replaced by an equilateral
+# triangle inscribed in the same circle (models/triangle.yaml, circumradius 0.0707 m, 200 g),
+# as the paper's shape study (Section 3.2) inscribes its triangle, square and pentagon in one
+# circle.  Everything else is scenarios/square_4link.yaml: two base positions rotated by pi
+# about the object's estimate, four attempts each, back amount 0.1 rad.
+#
+# Geometry (as for the square, an assumption): one face lies along the ray at 0.35 rad from
+# the base, starting 0.12 m out, 5 mm beyond the links' 0.025 m capsule radius, on the arm's
+# counter-clockwise side, so the base sweep lays the links flat on that face.
+name: triangle_4link
+description: Four-link arm, 200 g triangle, 2 positions x 4 attempts, back amount 0.1 rad
+arm: ../models/arm_4link.yaml
+object: ../models/triangle.yaml
+base_pose: [0.0, 0.0, 0.0]
+object_pose: [0.1478, 0.1235, 2.4444]
+simulation: {mode: gauss-seidel, fmi_version: 2, step: 0.001}
+sequence:
+  positions: 2
+  position_angle: 3.141592653589793
+  attempts_per_position: 4
+  back_amount: 0.1
+  seed: 1
+hull: {a_exp: 0.05, points_per_link: 100}
