@@ -219,27 +219,34 @@ def detection_scores(sweeps, truth: np.ndarray, tolerance: float = 0.02) -> dict
     (1.0, 1.0, 0.01, 0.005)
     """
     tp = fp = fn = 0
-    delays, loaded_delays = [], []
+    delays, loaded_delays, per_sweep = [], [], []
     t = truth[:, 0] if len(truth) else np.zeros(0)
     for s in sweeps:
         if s.ended_by == "running":
             continue
         j = s.joint - 1
         window = (t >= s.t_start - 1e-9) & (t <= s.t_end + 1e-9)
+        tw = t[window]
         touching = truth[window, 3 + j:].any(axis=1) if window.any() else np.zeros(0, bool)
+        loaded = truth[window, 2] > 0
+        first_touch = float(tw[np.argmax(touching)]) if touching.any() else float("nan")
+        first_load = float(tw[np.argmax(loaded)]) if loaded.any() else float("nan")
+        verdict = "no contact"
         if s.ended_by == "contact":
             recent = window & (t >= s.t_end - tolerance - 1e-9)
             if truth[recent, 3 + j:].any():
                 tp += 1
-                tw = t[window]
-                delays.append(float(s.t_end - tw[np.argmax(touching)]))
-                loaded = truth[window, 2] > 0
+                verdict = "true positive"
+                delays.append(s.t_end - first_touch)
                 if loaded.any():
-                    loaded_delays.append(float(s.t_end - tw[np.argmax(loaded)]))
+                    loaded_delays.append(s.t_end - first_load)
             else:
                 fp += 1
+                verdict = "false positive"
         elif touching.any():
             fn += 1
+            verdict = "false negative"
+        per_sweep.append({"first_touch": first_touch, "first_loaded": first_load, "verdict": verdict})
 
     def stat(f, xs):
         return float(f(xs)) if xs else float("nan")
@@ -248,4 +255,5 @@ def detection_scores(sweeps, truth: np.ndarray, tolerance: float = 0.02) -> dict
             "precision": tp / (tp + fp) if tp + fp else float("nan"),
             "recall": tp / (tp + fn) if tp + fn else float("nan"),
             "max_delay": stat(max, delays), "mean_delay": stat(np.mean, delays),
-            "max_loaded_delay": stat(max, loaded_delays), "mean_loaded_delay": stat(np.mean, loaded_delays)}
+            "max_loaded_delay": stat(max, loaded_delays), "mean_loaded_delay": stat(np.mean, loaded_delays),
+            "sweeps": per_sweep}

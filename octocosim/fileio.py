@@ -61,9 +61,12 @@ def format_validation_errors(path: str | os.PathLike, exc: Any) -> list[str]:
     arm.yaml: mass: got -1: Input should be greater than 0
     arm.yaml: colour: got 'red': unknown field (not allowed here)
     """
-    lines = []
+    lines: list[str] = []
+    merged: dict[str, int] = {}
     for err in exc.errors(include_url=False):
-        field = _loc(err.get("loc", ()))
+        # Members of a union add their tag (e.g. 'constrained-float') to the location: one line per field.
+        loc = tuple(p for p in err.get("loc", ()) if isinstance(p, int) or str(p).isidentifier())
+        field = _loc(loc)
         kind = err.get("type", "")
         if kind == "missing":
             lines.append(f"{path}: {field}: missing required field")
@@ -74,6 +77,10 @@ def format_validation_errors(path: str | os.PathLike, exc: Any) -> list[str]:
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         value = err.get("input")
+        if field in merged and len(loc) < len(err.get("loc", ())):
+            lines[merged[field]] += f", or {msg[0].lower()}{msg[1:]}"
+            continue
+        merged[field] = len(lines)
         lines.append(f"{path}: {field}: got {value!r}: {msg}")
     return lines
 

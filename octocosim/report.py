@@ -61,9 +61,13 @@ def write_results(run, out: Path) -> dict:
                      " ".join(str(i + 1) for i in np.flatnonzero(flags)), *d.q])
     _write_csv(out / "contacts.csv", ["t", "position", "attempt", "joint", "level", "true_contact_distal",
                                       "true_contact_links"] + [f"q{i + 1}" for i in range(n)], rows)
-    _write_csv(out / "sweeps.csv", ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end"],
-               [[s.position + 1, s.attempt + 1, s.joint, s.t_start, s.t_end, s.ended_by, s.q_end] for s in sweeps])
+    judged = iter(scores.pop("sweeps"))
+    _write_csv(out / "sweeps.csv", ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end",
+                                    "first_true_touch", "first_loaded", "verdict"],
+               [[s.position + 1, s.attempt + 1, s.joint, s.t_start, s.t_end, s.ended_by, s.q_end,
+                 *(next(judged).values() if s.ended_by != "running" else ("", "", "running"))] for s in sweeps])
     write_json_atomic(out / "attempts.json", {"base_poses": [list(b) for b in run.base_poses],
+                                               "true_base_poses": [list(b) for b in run.true_base_poses],
                                                "object_initial_pose": list(run.scenario.object_pose),
                                                "object_final_pose": list(run.final_object_pose),
                                                "attempts": run.attempts})
@@ -86,10 +90,14 @@ def write_results(run, out: Path) -> dict:
         write_json_atomic(out / "reconstruction.geojson", {"type": "FeatureCollection", "features": feats})
 
     rows = np.array(run.rows) if run.rows else np.zeros((0, 1))
-    disp = 0.0
+    disp = disp_first = 0.0
     if len(rows):
         xy = rows[:, 1 + 5 * n:3 + 5 * n]
-        disp = float(np.max(np.hypot(*(xy - np.array(run.scenario.object_pose[:2])).T)))
+        moved = np.hypot(*(xy - np.array(run.scenario.object_pose[:2])).T)
+        disp = float(np.max(moved))
+        starts = getattr(run, "position_start_times", [])
+        first = rows[:, 0] < starts[1] if len(starts) > 1 else np.ones(len(rows), bool)
+        disp_first = float(np.max(moved[first]))
     summary = {
         "scenario": run.scenario.name,
         "status": run.status,
@@ -102,6 +110,7 @@ def write_results(run, out: Path) -> dict:
         "area_error_vs_final_pose": recs[-1]["area_error_final"] if recs else None,
         "reconstruction_failures": [r for r in run.reconstructions if "polygon" not in r],
         "object_displacement_max_m": disp,
+        "object_displacement_first_position_m": disp_first,
         "object_final_pose": list(run.final_object_pose),
         "detection": scores,
         "thresholds_rad": None if run.thresholds is None else [float(v) for v in run.thresholds],

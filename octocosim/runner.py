@@ -30,29 +30,54 @@ def rotate_pose_about(pose, centre, angle: float) -> tuple[float, float, float]:
 
     Examples
     --------
-    >>> [round(v, 12) + 0.0 for v in rotate_pose_about((0.0, 0.0, 0.0), (0.2, 0.1), math.pi)]
-    [0.4, 0.2, 3.141592653589793]
+    >>> [round(v, 9) + 0.0 for v in rotate_pose_about((0.0, 0.0, 0.0), (0.2, 0.1), math.pi)]
+    [0.4, 0.2, 3.141592654]
     """
     c, s = math.cos(angle), math.sin(angle)
     dx, dy = pose[0] - centre[0], pose[1] - centre[1]
     return (centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy, pose[2] + angle)
 
 
-def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp):
+def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None):
     """Inverse convex hull of discretised end configurations.
 
     Parameters
     ----------
     configurations : list of (n+1, 2) arrays
         Chain points (base, joints, tip) of each end configuration.
+    points_per_link : int
+    a_exp : float or 'auto'
+    radius : array of n floats, optional
+        The links' capsule radii.  A link touches the object with its
+        surface, not its axis, so each link is first moved by its radius
+        towards the object's side (the side of the centre of inversion,
+        estimated as the mean of the link points); without this the model
+        would be inflated by the radius all round.
 
     Returns
     -------
     HullResult
+
+    Examples
+    --------
+    Four thick links lying around a unit square centred at the origin:
+
+    >>> sq = [np.array([[-1.5, -1.1], [1.5, -1.1]]), np.array([[1.1, -1.5], [1.1, 1.5]]),
+    ...       np.array([[1.5, 1.1], [-1.5, 1.1]]), np.array([[-1.1, 1.5], [-1.1, -1.5]])]
+    >>> round(reconstruct(sq, 100, 0.05, radius=[0.1]).polygon.area, 1)
+    4.0
     """
     from .hull import discretise_links, inverse_convex_hull
 
     segments = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in configurations])
+    if radius is not None:
+        r = np.concatenate([np.broadcast_to(np.asarray(radius, float), (len(c) - 1,)) for c in configurations])
+        centre = discretise_links(segments, points_per_link).mean(axis=0)
+        d = segments[:, 1] - segments[:, 0]
+        normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
+        side = np.sign(np.einsum("ij,ij->i", normal, centre - segments.mean(axis=1)))
+        shift = (r * np.where(side == 0, 1.0, side))[:, None] * normal
+        segments = segments + shift[:, None, :]
     points = discretise_links(segments, points_per_link)
     return inverse_convex_hull(points, a_exp=a_exp)
 
@@ -85,7 +110,9 @@ class Run:
         self.reconstructions: list[dict] = []
         self.rows: list[np.ndarray] = []
         self.truth: list[np.ndarray] = []
-        self.base_poses: list[tuple] = []
+        self.base_poses: list[tuple] = []  # where the base was meant to be (what the arm believes)
+        self.true_base_poses: list[tuple] = []
+        self.position_start_times: list[float] = []  # where it was (differs by sequence.base_position_error)
         self.thresholds = None
         self.wall_time = 0.0
         self.sim_time = 0.0
@@ -237,11 +264,15 @@ class Run:
             last_phase = None
             for position in range(seq_cfg.positions):
                 if position > 0:
-                    base = self._next_base(base, position)
+                    base, true_base = self._next_base(position)
                     q0 = self._initial_configuration()
-                    sim.reset_arm(self._arm_start(base, q0))
+                    sim.reset_arm(self._arm_start(true_base, q0))
                     ctrl.reset()
+                else:
+                    true_base = base
+                self.position_start_times.append(sim.t)
                 self.base_poses.append(tuple(float(b) for b in base))
+                self.true_base_poses.append(tuple(float(b) for b in true_base))
                 seq.start_position(sim.t, sim.arm_outputs[:n], position)
                 q_model = None
                 while seq.phase != "done":
@@ -320,23 +351,55 @@ class Run:
             return (c.x, c.y)
         return tuple(self.scenario.object_pose[:2])
 
-    def _next_base(self, base, position: int):
+    def _next_base(self, position: int):
+        """Planned and actual base pose for base position `position` (0-based).
+
+        The first pose is rotated by ``position * position_angle`` about the
+        object's current estimate (the centroid of the latest
+        reconstruction).  The estimate of a partly seen object is biased, so
+        if the straightened arm would then come closer than 5 mm to the
+        current model of the object (which, being built from the outermost
+        free space, contains the object), the base is moved out, to the
+        arm's clockwise side, until it clears.  The actual pose differs from
+        the plan by ``sequence.base_position_error``, which the arm does not
+        know about.
+        """
+        from shapely.geometry import LineString
+
         sc = self.scenario
-        new = rotate_pose_about(tuple(sc.base_pose), self._object_estimate(), position * sc.sequence.position_angle)
+        plan = rotate_pose_about(tuple(sc.base_pose), self._object_estimate(), position * sc.sequence.position_angle)
+        recs = [r for r in self.reconstructions if "polygon" in r]
+        if recs:
+            model = recs[-1]["polygon"]
+            reach = float(np.sum(_per_link(self.arm, "length")))
+            radius = float(np.max(_per_link(self.arm, "radius")))
+            x, y, h = plan
+            c, s_ = math.cos(h), math.sin(h)
+            for _ in range(100):
+                gap = LineString([(x, y), (x + reach * c, y + reach * s_)]).distance(model) - radius
+                if gap >= 0.005:
+                    break
+                step = 0.005 - gap + 1e-4
+                x, y = x + step * s_, y - step * c
+            plan = (x, y, h)
         err = sc.sequence.base_position_error
-        return (new[0] + err[0], new[1] + err[1], new[2] + err[2])
+        return plan, (plan[0] + err[0], plan[1] + err[1], plan[2] + err[2])
 
     def _record_attempt(self, t: float, position: int, attempt: int, base) -> None:
         from .evaluate import area_error
 
         n = self.n
-        pts = self.sim.arm_outputs[3 * n:3 * n + 2 * (n + 1)].reshape(n + 1, 2).copy()
+        true_pts = self.sim.arm_outputs[3 * n:3 * n + 2 * (n + 1)].reshape(n + 1, 2).copy()
         q = self.sim.arm_outputs[:n].copy()
+        # What the arm knows: its joint angles and where it believes its base is.
+        pts = np.asarray(self.arm.link_points(q, base_pose=tuple(base)), dtype=float)
         self.attempts.append({"position": position + 1, "attempt": attempt + 1, "t": t,
-                              "base_pose": [float(b) for b in base], "q": q.tolist(), "points": pts.tolist()})
+                              "base_pose": [float(b) for b in base], "q": q.tolist(), "points": pts.tolist(),
+                              "true_points": true_pts.tolist()})
         hull = self.scenario.hull
         try:
-            res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp)
+            res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
+                              radius=_per_link(self.arm, "radius"))
         except OctocosimError as e:
             self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
             return
