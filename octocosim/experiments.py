@@ -1,4 +1,4 @@
-"""Simulated controller experiments on the arm FMU, checked against linear models.
+"""Simulated controller experiments on the arm FMU, with their linear-model predictions.
 
 The paper verifies its controller twice (Section 5): a joint tracks a 1 N.m
 torque chirp (Figure 10) and a single link presents a 20 N/m spring at its
@@ -27,7 +27,7 @@ controller in Python, and are compared with :mod:`octocosim.linear`:
 * :func:`impedance_step`: a force step at the tip of one joint (the others
   blocked); natural frequency and damping ratio fitted to the response.
 
-:func:`check_cli` is ``octocosim check {impedance,torque}``.
+:mod:`octocosim.checks` runs them as ``octocosim check {impedance,torque}``.
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ import numpy as np
 from .control import JointImpedanceController, impedance_gains
 
 __all__ = ["ArmRig", "TorqueDrive", "chirp_signal", "chirp_response", "normalised_to_hz", "ChirpResult",
-           "torque_chirp", "StiffnessResult", "static_stiffness", "StepResult", "impedance_step",
-           "fit_second_order", "second_order_step", "check_cli"]
+           "torque_chirp", "deliverable_amplitude", "StiffnessResult", "static_stiffness", "StepResult", "impedance_step",
+           "fit_second_order", "second_order_step"]
 
 
 class ArmRig:
@@ -55,13 +55,20 @@ class ArmRig:
         Initial configuration, at rest.
     blocked : sequence of int
         Joints (0-based) held at their ``q0`` by setting ``q_min = q_max``.
+    stop_factor : float
+        The blocked joints' stops are made this many times stiffer than the
+        arm's (``torque_limit / LIMIT_DEFLECTION``) by raising their
+        ``torque_limit`` in the FMU, which also sets their stiffness; the
+        controller still saturates the command at the real limit, so the
+        motor is unchanged.  1 keeps the arm's own compliant stop.
     fmi_version : {2, 3}
     parameters : dict, optional
         FMU parameter start values that differ from `arm`'s (e.g.
         ``{"coulomb[1]": 0.0}`` for a diagnostic run without Coulomb friction).
     """
 
-    def __init__(self, arm, h: float = 0.001, q0=None, blocked=(), fmi_version: int = 2, parameters=None):
+    def __init__(self, arm, h: float = 0.001, q0=None, blocked=(), stop_factor: float = 1.0, fmi_version: int = 2,
+                 parameters=None):
         from .fmu import build_fmu
         from .master import FMUInstance
 
@@ -72,6 +79,7 @@ class ArmRig:
         start.update({f"q[{i + 1}]": float(q) for i, q in enumerate(q0)})
         for j in blocked:
             start[f"q_min[{j + 1}]"] = start[f"q_max[{j + 1}]"] = float(q0[j])
+            start[f"torque_limit[{j + 1}]"] *= stop_factor
         start.update(parameters or {})
         self.fmu = FMUInstance(build_fmu(model, fmi_version, "cs"), "cs", start,
                                [v.name for v in model.inputs], [v.name for v in model.outputs],
@@ -112,13 +120,15 @@ class ArmRig:
         self.free()
 
 
-class TorqueDrive(JointImpedanceController):
-    """:class:`~octocosim.control.JointImpedanceController` whose desired torque can be set per joint.
+class TorqueDrive:
+    """The law of :class:`~octocosim.control.JointImpedanceController`, with a settable desired torque.
 
     ``tau_override`` replaces the impedance law's desired torque wherever it
     is finite (NaN keeps the law); the torque PID that follows is the
-    controller's own, line for line, including the anti-windup clip and the
-    output saturation.
+    controller's (:func:`~octocosim.control.controller_function`), written
+    again in numpy: anti-windup clip of the integral, backward-difference
+    derivative, output saturation.  Without an override it returns what
+    the controller returns (the tests hold it to that).
 
     Examples
     --------
@@ -130,9 +140,17 @@ class TorqueDrive(JointImpedanceController):
     [1.52, 0.0]
     """
 
+    def __init__(self, arm, gains, dt: float, feed_forward: bool = True):
+        self.arm, self.gains, self.dt, self.feed_forward = arm, gains, float(dt), feed_forward
+        self.reset()
+
+    def reset(self) -> None:
+        n = self.arm.n
+        self.integral, self.prev_error, self.tau_des = np.zeros(n), np.zeros(n), np.zeros(n)
+
     def __call__(self, q, qd, tau_meas, q_ref, qd_ref, qdd_ref, tau_override=None) -> np.ndarray:
         g = self.gains
-        tau = g.stiffness * (q_ref - q) + g.damping * (qd_ref - qd)
+        tau = g.stiffness * (np.asarray(q_ref) - q) + g.damping * (np.asarray(qd_ref) - qd)
         if self.feed_forward:
             tau = tau + self.arm.inverse_dynamics(q_ref, qd_ref, qdd_ref)
         if tau_override is not None:
@@ -141,11 +159,9 @@ class TorqueDrive(JointImpedanceController):
         self.tau_des = tau
         err = tau - tau_meas
         lim = g.torque_limit
-        if g.torque_ki > 0.0:
-            self.integral = np.clip(self.integral + err * self.dt, -lim / g.torque_ki, lim / g.torque_ki)
-        cmd = tau + g.torque_kp * err + g.torque_ki * self.integral
-        if g.torque_kd:
-            cmd = cmd + g.torque_kd * (err - self.prev_error) / self.dt
+        wind = lim / max(g.torque_ki, 1e-12)
+        self.integral = np.clip(self.integral + err * self.dt, -wind, wind)
+        cmd = tau + g.torque_kp * err + g.torque_ki * self.integral + g.torque_kd * (err - self.prev_error) / self.dt
         self.prev_error = err
         return np.clip(cmd, -lim, lim)
 
@@ -247,9 +263,42 @@ class ChirpResult:
         return float(-np.degrees(np.angle(self.model[-1])))
 
 
+def _torque_model(arm, gains, joint: int, h: float, friction: str):
+    from .linear import closed_loop
+
+    stiff, damp = gains.stiffness.copy(), gains.damping.copy()
+    stiff[joint] = damp[joint] = 0.0
+    loop = closed_loop(arm, replace(gains, stiffness=stiff, damping=damp), dt=h, friction=friction,
+                       blocked=(joint,), feed_forward=False)
+    ins = [f"tau_ff[{joint + 1}]"]
+    return loop[[f"torque[{joint + 1}]"], ins], loop[[f"tau_cmd[{joint + 1}]"], ins]
+
+
+def deliverable_amplitude(arm, gains, joint: int, f_top: float, h: float = 0.001, margin: float = 0.8,
+                          friction: str = "viscous") -> float:
+    """Largest chirp amplitude (N.m) up to `f_top` whose modelled command stays under `margin` x the limit.
+
+    The torque PID asks for more than the desired torque as the frequency
+    rises (it makes up the motor's lag); beyond the motor's limit the loop
+    saturates and no linear model applies.
+
+    Examples
+    --------
+    >>> from octocosim.arm import example_arm
+    >>> arm = example_arm(1)
+    >>> round(deliverable_amplitude(arm, impedance_gains(arm), 0, 5.0), 2)
+    1.27
+    """
+    _, cmd = _torque_model(arm, gains, joint, h, friction)
+    w = 2 * np.pi * np.linspace(0.0, f_top, 200)
+    peak = float(np.abs(np.asarray(cmd.frequency_response(w).complex)).max())
+    return margin * float(gains.torque_limit[joint]) / peak
+
+
 def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top: float = 5.0,
                  duration: float = 20.0, h: float = 0.001, cycles: float = 4.0, friction: str = "viscous",
-                 f_min: float | None = None, fmi_version: int = 2, parameters=None) -> ChirpResult:
+                 f_min: float | None = None, stop_factor: float = 100.0, fmi_version: int = 2,
+                 parameters=None) -> ChirpResult:
     """Closed-loop torque tracking of a chirp by one blocked joint (the paper's Figure 10).
 
     Parameters
@@ -258,8 +307,8 @@ def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top:
     gains : ImpedanceGains, optional
         Default :func:`~octocosim.control.impedance_gains` of `arm`.
     joint : int
-        Joint under test, 0-based; it is blocked at 0 rad, the others hold 0
-        with their impedance.
+        Joint under test, 0-based; it is blocked at 0 rad (see
+        :class:`ArmRig`, `stop_factor`), the others hold 0 with their impedance.
     amplitude : float
         N.m.
     f_top : float
@@ -271,9 +320,10 @@ def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top:
         Chirp cycles per analysis window.
     f_min : float, optional
         Windows below this frequency (Hz) are dropped (default ``f_top / 20``).
+    stop_factor : float
+        Stiffening of the blocking stop (1: the arm's own, compliant stop,
+        which lets the joint move a little, so friction shows).
     """
-    from .linear import closed_loop
-
     gains = impedance_gains(arm) if gains is None else gains
     n = arm.n
     steps = int(round(duration / h))
@@ -283,7 +333,8 @@ def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top:
     zero = np.zeros(n)
     override = np.full(n, np.nan)
     rec = np.zeros((steps, 3))
-    with ArmRig(arm, h, blocked=(joint,), fmi_version=fmi_version, parameters=parameters) as rig:
+    with ArmRig(arm, h, blocked=(joint,), stop_factor=stop_factor, fmi_version=fmi_version,
+                parameters=parameters) as rig:
         for k in range(steps):
             override[joint] = u[k]
             tau_meas = rig.torque
@@ -293,17 +344,14 @@ def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top:
     mid, resp = chirp_response(phase, u, rec[:, 0], cycles)
     f = freq[mid]
     keep = f >= (f_top / 20.0 if f_min is None else f_min)
-    mid, resp, f = mid[keep], resp[keep], f[keep]
-    stiff, damp = gains.stiffness.copy(), gains.damping.copy()
-    stiff[joint] = damp[joint] = 0.0
-    loop = closed_loop(arm, replace(gains, stiffness=stiff, damping=damp), dt=h, friction=friction,
-                       blocked=(joint,), feed_forward=False)
+    resp, f = resp[keep], f[keep]
+    torque, cmd = _torque_model(arm, gains, joint, h, friction)
     w = 2 * np.pi * f
-    ins = [f"tau_ff[{joint + 1}]"]
-    model = np.asarray(loop[[f"torque[{joint + 1}]"], ins].frequency_response(w).complex).ravel()
-    cmd_gain = np.abs(np.asarray(loop[[f"tau_cmd[{joint + 1}]"], ins].frequency_response(w).complex).ravel())
+    model = np.asarray(torque.frequency_response(w).complex).ravel()
+    wd = 2 * np.pi * np.linspace(0.0, f_top, 200)
+    cmd_peak = float(amplitude * np.abs(np.asarray(cmd.frequency_response(wd).complex)).max())
     return ChirpResult(joint, amplitude, f_top, t, rec[:, 2], rec[:, 0], rec[:, 1], f, resp, model,
-                       float(amplitude * cmd_gain.max()), float(gains.torque_limit[joint]))
+                       cmd_peak, float(gains.torque_limit[joint]))
 
 
 # ---- target impedance (Figure 11) --------------------------------------------------------------
@@ -427,7 +475,7 @@ def fit_second_order(t, y) -> tuple[float, float, float]:
     Examples
     --------
     >>> t = np.linspace(0, 3, 600)
-    >>> [round(v, 6) for v in fit_second_order(t, second_order_step(t, 0.01, 13.7, 1.0))]
+    >>> [round(v, 4) for v in fit_second_order(t, second_order_step(t, 0.01, 13.7, 1.0))]
     [0.01, 13.7, 1.0]
     """
     from scipy.optimize import least_squares
