@@ -21,8 +21,8 @@ controller's difference equations (backward-sum integral, backward-difference
 derivative) are closed around it, so the model is exact for the linearised
 arm.  With ``dt=None`` the controller is modelled in continuous time (ideal
 integral, derivative filtered with time constant `derivative_filter`); that
-model misses the sample-and-hold's phase lag of about ``omega h / 2`` rad
-(9 degrees at 50 Hz with h = 1 ms).  Torque saturation and the integral's
+model misses the sample-and-hold's phase lag, up to ``omega h / 2`` rad
+(9 degrees at 50 Hz with h = 1 ms; 8 degrees in the torque loop there).  Torque saturation and the integral's
 anti-windup clip are not modelled (they are inactive for small signals).
 
 Friction: the arm's Coulomb friction is ``coulomb * tanh(qd / v_c)``.  Its
