@@ -395,8 +395,8 @@ class StiffnessResult:
         return float(np.mean(up[:m] - down[:m]) / 2.0) if m else 0.0
 
 
-def static_stiffness(arm, gains, span: float = 0.01, levels: int = 9, move: float = 0.25, hold: float = 0.35,
-                     average: float = 0.1, h: float = 0.001, probe_ratio: float = 100.0,
+def static_stiffness(arm, gains, span: float = 0.01, levels: int = 9, move: float = 0.25, hold: float = 1.0,
+                     average: float = 0.2, h: float = 0.001, probe_ratio: float = 100.0,
                      fmi_version: int = 2, parameters=None) -> StiffnessResult:
     """Push the straight arm's tip through displacements ``-span..span`` (m) and back, at right angles.
 
