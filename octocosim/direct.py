@@ -30,10 +30,6 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
     """
     na, no = len(arm_model.states), len(object_model.states)
     n_cmd = sum(1 for v in arm_model.inputs if v.name.startswith("tau_cmd["))
-    x = ca.SX.sym("x", na + no)
-    tau = ca.SX.sym("tau", n_cmd)
-    pa = ca.SX.sym("pa", len(arm_model.parameters))
-    po = ca.SX.sym("po", len(object_model.parameters))
     a_names = [v.name for v in arm_model.outputs]
     o_in = _by_name(a_names, [v.name for v in object_model.inputs])
     o_names = [v.name for v in object_model.outputs]
@@ -42,28 +38,35 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
         raise ValueError("object inputs not all provided by arm outputs: "
                          + ", ".join(v.name for v, i in zip(object_model.inputs, o_in) if i is None))
 
-    def outputs(xx):
-        xa, xo = xx[:na], xx[na:]
-        ya = arm_model.out(xa, ca.DM.zeros(len(arm_model.inputs)), pa)
-        uo = ca.vertcat(*[ya[i] for i in o_in])
-        yo = object_model.out(xo, uo, po)
-        ua = ca.vertcat(*[tau[k] if i is None else yo[i] for k, i in enumerate(a_in)])
-        return ya, uo, yo, ua
+    # The coupled right-hand side as one SX function; the Runge-Kutta stages call it (MX), so the
+    # generated C holds the model once instead of 4 * substeps inlined copies.
+    xs = ca.SX.sym("x", na + no)
+    taus = ca.SX.sym("tau", n_cmd)
+    pas = ca.SX.sym("pa", len(arm_model.parameters))
+    pos = ca.SX.sym("po", len(object_model.parameters))
+    xa, xo = xs[:na], xs[na:]
+    ya = arm_model.out(xa, ca.DM.zeros(len(arm_model.inputs)), pas)
+    uo = ca.vertcat(*[ya[i] for i in o_in])
+    yo = object_model.out(xo, uo, pos)
+    ua = ca.vertcat(*[taus[k] if i is None else yo[i] for k, i in enumerate(a_in)])
+    xdot = ca.vertcat(arm_model.rhs(xa, ua, pas), object_model.rhs(xo, uo, pos))
+    f = ca.Function("coupled_rhs", [xs, taus, pas, pos], [xdot])
+    g = ca.Function("coupled_out", [xs, pas, pos], [ya, yo])
 
-    def f(xx):
-        ya, uo, yo, ua = outputs(xx)
-        return ca.vertcat(arm_model.rhs(xx[:na], ua, pa), object_model.rhs(xx[na:], uo, po))
-
+    x = ca.MX.sym("x", na + no)
+    tau = ca.MX.sym("tau", n_cmd)
+    pa = ca.MX.sym("pa", len(arm_model.parameters))
+    po = ca.MX.sym("po", len(object_model.parameters))
     dt = h / substeps
     xk = x
     for _ in range(substeps):
-        k1 = f(xk)
-        k2 = f(xk + dt / 2 * k1)
-        k3 = f(xk + dt / 2 * k2)
-        k4 = f(xk + dt * k3)
+        k1 = f(xk, tau, pa, po)
+        k2 = f(xk + dt / 2 * k1, tau, pa, po)
+        k3 = f(xk + dt / 2 * k2, tau, pa, po)
+        k4 = f(xk + dt * k3, tau, pa, po)
         xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    ya, _, yo, _ = outputs(xk)
-    return ca.Function("coupled_step", [x, tau, pa, po], [xk, ya, yo], ["x", "tau", "pa", "po"],
+    ya_end, yo_end = g(xk, pa, po)
+    return ca.Function("coupled_step", [x, tau, pa, po], [xk, ya_end, yo_end], ["x", "tau", "pa", "po"],
                        ["x_next", "ya", "yo"])
 
 

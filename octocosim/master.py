@@ -110,7 +110,17 @@ class FMUInstance:
             ident = (self.md.coSimulation if self.kind == "cs" else self.md.modelExchange).modelIdentifier
             cls = fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model
         fmu = cls(modelIdentifier=ident, **common)
-        fmu.instantiate(loggingOn=False)
+        self.log: list[str] = []
+        if self.fmi == 2:
+            from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._logged(st, msg))
+            self._callbacks = cb  # the callback must live as long as the instance
+            fmu.instantiate(loggingOn=False, callbacks=cb)
+        else:
+            self._callbacks = lambda env, st, cat, msg: self._logged(st, msg)
+            fmu.instantiate(loggingOn=False, logMessage=self._callbacks)
         self._dll = fmu.dll
         self._c = fmu.component
         if self.fmi == 2:
@@ -120,6 +130,10 @@ class FMUInstance:
             self._set = self._dll.fmi3SetFloat64
             self._get = self._dll.fmi3GetFloat64
         return fmu
+
+    def _logged(self, status: int, message) -> None:
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        self.log = self.log[-19:] + [f"[{_STATUS.get(status, status)}] {text}"]
 
     def initialize(self, start_values: dict, t0: float = 0.0) -> None:
         """Set start values, then enter and leave initialisation mode at `t0`."""
@@ -142,7 +156,8 @@ class FMUInstance:
                     fmu.updateDiscreteStates()
                     fmu.enterContinuousTimeMode()
         except Exception as e:  # fmpy raises its own FMICallException
-            raise FMUError(f"{self.label}: initialisation failed at t={t0:g} s: {e}") from None
+            said = f" (the FMU says: {self.log[-1]})" if self.log else ""
+            raise FMUError(f"{self.label}: initialisation failed at t={t0:g} s: {e}{said}") from None
         self._read_outputs()
 
     def _new_discrete_states(self):
@@ -170,11 +185,15 @@ class FMUInstance:
     # -- every step -------------------------------------------------------------
     def _check(self, status: int, what: str) -> None:
         if status > 1:
-            raise FMUError(f"{self.label}: {what} returned {_STATUS.get(status, status)} at t={self.t:.4f} s")
+            said = f" (the FMU says: {self.log[-1]})" if self.log else ""
+            raise FMUError(f"{self.label}: {what} returned {_STATUS.get(status, status)} at t={self.t:.4f} s{said}")
 
     def write_inputs(self) -> None:
-        """Send :attr:`inputs` to the FMU."""
+        """Send :attr:`inputs` to the FMU; a non-finite input is refused, naming it."""
         if self._n_in:
+            if not np.isfinite(self.inputs).all():
+                k = int(np.flatnonzero(~np.isfinite(self.inputs))[0])
+                raise FMUError(f"{self.label}: input {self.input_names[k]} is {self.inputs[k]} at t={self.t:.4f} s")
             if self.fmi == 2:
                 st = self._set(self._c, self._in_vr, self._n_in, self._in_ptr)
             else:

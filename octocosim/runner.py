@@ -357,12 +357,11 @@ class Run:
         The first pose is rotated by ``position * position_angle`` about the
         object's current estimate (the centroid of the latest
         reconstruction).  The estimate of a partly seen object is biased, so
-        if the straightened arm would then come closer than 5 mm to the
-        current model of the object (which, being built from the outermost
-        free space, contains the object), the base is moved out, to the
-        arm's clockwise side, until it clears.  The actual pose differs from
-        the plan by ``sequence.base_position_error``, which the arm does not
-        know about.
+        if the straightened arm would then come closer to the current model
+        of the object than ``sequence.base_clearance``, the base is moved
+        out, to the arm's clockwise side, until it clears.  The actual pose
+        differs from the plan by ``sequence.base_position_error``, which the
+        arm does not know about.
         """
         from shapely.geometry import LineString
 
@@ -377,9 +376,9 @@ class Run:
             c, s_ = math.cos(h), math.sin(h)
             for _ in range(100):
                 gap = LineString([(x, y), (x + reach * c, y + reach * s_)]).distance(model) - radius
-                if gap >= 0.005:
+                if gap >= sc.sequence.base_clearance:
                     break
-                step = 0.005 - gap + 1e-4
+                step = sc.sequence.base_clearance - gap + 1e-4
                 x, y = x + step * s_, y - step * c
             plan = (x, y, h)
         err = sc.sequence.base_position_error

@@ -72,8 +72,8 @@ class DetectionConfig(_Strict):
 
     threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad, or 'auto'")
     margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
-    floor: NonNegativeFloat = Field(0.0005, description="rad added to the auto threshold")
-    hold_steps: PositiveInt = Field(3, description="consecutive steps over threshold before a contact counts")
+    floor: NonNegativeFloat = Field(0.0002, description="rad added to the auto threshold")
+    hold_steps: PositiveInt = Field(2, description="consecutive steps over threshold before a contact counts")
 
 
 class ControllerConfig(_Strict):
@@ -95,10 +95,12 @@ class SequenceConfig(_Strict):
     attempts_per_position: PositiveInt = Field(4, le=20)
     back_amount: NonNegativeFloat = Field(0.1, description="base-joint restriction per attempt, rad")
     joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
-    ramp_time: PositiveFloat = Field(0.2, description="time to reach joint_speed, s")
+    ramp_time: PositiveFloat = Field(0.05, description="time to reach joint_speed, s")
     settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
     initial_amplitude: NonNegativeFloat = Field(0.3, le=1.5, description="random initial joint angles in [-a, 0], rad")
     sweep_limit: Optional[float] = Field(None, description="largest angle a joint sweeps to, rad (default: q_max)")
+    base_clearance: NonNegativeFloat = Field(0.04, description="least gap between the straight arm at a new base "
+                                                               "position and the object's current model, m")
     base_position_error: Pose = Field((0.0, 0.0, 0.0), description="injected error of each repositioning (x, y, heading)")
     seed: int = Field(1, description="random seed of the initial configurations")
 
