@@ -6,14 +6,16 @@ tip (Figure 11).  Here both run on the arm's co-simulation FMU, stepped by
 :class:`~octocosim.master.FMUInstance` at the control step with the
 controller in Python, and are compared with :mod:`octocosim.linear`:
 
-* :func:`torque_chirp`: the tested joint is **blocked** (held at its angle by
-  its own joint-limit stop with ``q_min = q_max``, stiffness
-  ``torque_limit / LIMIT_DEFLECTION``), so its torque sensor reads the
-  torque delivered against the obstacle; a free link would be flung to its
-  limits by 1 N.m at low frequency.  Its desired torque is the chirp (the
-  impedance law bypassed, :class:`TorqueDrive`); other joints keep their
-  impedance.  Gain and phase against frequency come from least-squares
-  sinusoid fits over windows of a few chirp cycles (:func:`chirp_response`).
+* :func:`torque_chirp`: the tested joint is **blocked**: held at its angle
+  by its own joint-limit stop with ``q_min = q_max``, made 100 times
+  stiffer than the arm's (see :class:`ArmRig`), so its torque sensor reads
+  the torque delivered against the obstacle.  A free link would be flung to
+  its limits by 1 N.m at low frequency.  Its desired torque is the chirp
+  (the impedance law bypassed, :class:`TorqueDrive`); the other joints keep
+  their impedance.  On the arm's own, compliant stop the joint moves a
+  little and the regularised Coulomb friction shows (``stop_factor=1``).
+  Gain and phase against frequency come from least-squares sinusoid fits
+  over windows of a few chirp cycles (:func:`chirp_response`).
 * :func:`static_stiffness`: a **rigid probe** with prescribed motion pushes
   the tip through a staircase of displacements at right angles to the
   straight arm.  It is a two-sided, stiff spring-damper (100 times the
