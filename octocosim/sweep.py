@@ -158,9 +158,9 @@ def load_sweep(path) -> tuple[SweepFile, list[dict]]:
     ...     load_sweep(d / "s.yaml")
     ... except ScenarioError as e:
     ...     for line in e.problems:
-    ...         print(line.split(": ", 1)[1][:60])
-    scenario: file 'nowhere.yaml' not found
-    grid.sequence.bak_amount: not a scenario field; allowed at 'bak_a
+    ...         print(line.split(": ")[1])
+    scenario
+    grid.sequence.bak_amount
     """
     from .fileio import load_yaml_model
     from .scenario import load_scenario

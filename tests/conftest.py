@@ -77,3 +77,18 @@ def fmus(fmu_models):
     with ThreadPoolExecutor(2) as pool:
         paths = list(pool.map(lambda j: build_fmu(fmu_models[j[0]], j[1], j[2]), jobs))
     return dict(zip(jobs, paths))
+
+
+# ---- a small real run (tests/test_figures.py, test_report.py, test_sweep.py) ----
+
+TINY_SQUARE = {"simulation.mode": "direct", "sequence.positions": 2, "sequence.attempts_per_position": 1}
+
+
+@pytest.fixture(scope="session")
+def tiny_square_results(tmp_path_factory) -> Path:
+    """Results directory of square_4link shortened to one attempt at each of two positions (direct mode)."""
+    from octocosim.runner import run_scenario
+
+    out = tmp_path_factory.mktemp("tiny_square")
+    run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False, overrides=dict(TINY_SQUARE))
+    return out

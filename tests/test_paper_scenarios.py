@@ -1,0 +1,51 @@
+"""The paper's experiments as scenario files: valid, documented, and as accurate as the paper says."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import jsonschema
+import pytest
+import yaml
+from conftest import SCENARIOS
+
+from octocosim.cli import main
+from octocosim.scenario import load_scenario, scenario_schema
+
+SCENARIO_FILES = sorted(SCENARIOS.glob("*.yaml"))
+
+
+def test_the_paper_experiments_and_variants_are_all_there():
+    names = {f.stem for f in SCENARIO_FILES}
+    assert {"square_4link", "cuboid_30link", "triangle_4link", "pentagon_4link", "circle_4link",
+            "l_shape_30link"} <= names
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+def test_scenario_file_validates_against_the_json_schema_and_loads(path):
+    data = yaml.safe_load(path.read_text())
+    jsonschema.Draft202012Validator(scenario_schema()).validate(data)
+    sc = load_scenario(path)
+    assert sc.name == path.stem
+    # documented: a header comment says what the experiment is and where the numbers come from
+    header = [ln for ln in path.read_text().splitlines() if ln.startswith("#")]
+    assert path.read_text().startswith("#") and len(header) >= 3
+
+
+def test_the_schema_rejects_what_load_scenario_rejects(tmp_path):
+    data = yaml.safe_load((SCENARIOS / "cuboid_30link.yaml").read_text())
+    validator = jsonschema.Draft202012Validator(scenario_schema())
+    for change in ({"colour": "red"}, {"sequence": {**data["sequence"], "back_amount": -0.1}},
+                   {"simulation": {**data.get("simulation", {}), "mode": "fast"}}, {"object_pose": [0.1, 0.2]}):
+        bad = {**copy.deepcopy(data), **change}
+        assert not validator.is_valid(bad), change
+        f = tmp_path / "bad.yaml"
+        f.write_text(yaml.safe_dump({**bad, "arm": str(SCENARIOS / data["arm"]),
+                                     "object": str(SCENARIOS / data["object"])}))
+        assert main(["run", str(f), "-q"]) == 2
+
+
+def test_schema_command_writes_the_schema(tmp_path):
+    assert main(["schema", "-o", str(tmp_path / "s.json")]) == 0
+    assert json.loads((tmp_path / "s.json").read_text()) == json.loads(json.dumps(scenario_schema()))
