@@ -12,8 +12,11 @@ the paper's PC did::
     tau_cmd = clip(tau_des + Kp e + Ki sum(e) h + Kd (e - e_prev) / h, +-limit)
 
 The joint stiffness is chosen so that the arm, held straight, presents
-``tip_stiffness`` (N/m) at its tip to a force at right angles:
-``K_j = k_tip * r_j**2`` with ``r_j`` the distance from joint j to the tip.
+``tip_stiffness`` (N/m) at its tip to a force at right angles, every joint
+taking an equal share of the compliance.  A tip force F bends joint j by
+``F r_j / K_j`` and moves the tip by ``F r_j**2 / K_j``, with ``r_j`` the
+distance from joint j to the tip; the n joints act in series, so
+``K_j = n * k_tip * r_j**2`` gives ``sum_j r_j**2 / K_j = 1 / k_tip``.
 """
 
 from __future__ import annotations
@@ -70,11 +73,12 @@ class ImpedanceGains:
 
 
 def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0,
-                    torque_kp: float = 2.0, torque_ki: float = 40.0, torque_kd: float = 0.0) -> ImpedanceGains:
+                    torque_kp: float = 10.0, torque_ki: float = 1000.0, torque_kd: float = 0.0) -> ImpedanceGains:
     """Gains of the joint-based impedance law for `arm`.
 
-    The inertia seen by joint j is the diagonal of the straight arm's mass
-    matrix (every other joint held), and ``B_j = 2 zeta sqrt(K_j I_j)``.
+    ``K_j = n k_tip r_j**2`` (the module docstring says why); the inertia
+    seen by joint j is the diagonal of the straight arm's mass matrix (every
+    other joint held), and ``B_j = 2 zeta sqrt(K_j I_j)``.
 
     Parameters
     ----------
@@ -88,7 +92,7 @@ def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0
     n = arm.n
     lengths = arm_parameter(arm, "length")
     lever = np.cumsum(lengths[::-1])[::-1]  # joint j to tip
-    K = tip_to_joint_stiffness(tip_stiffness, lever)
+    K = n * tip_to_joint_stiffness(tip_stiffness, lever)
     inertia = np.diag(arm.mass_matrix(np.zeros(n))).copy()
     B = 2.0 * damping_ratio * np.sqrt(K * inertia)
     return ImpedanceGains(np.asarray(K, float), B, inertia, float(torque_kp), float(torque_ki),
@@ -161,8 +165,8 @@ class JointImpedanceController:
     >>> arm = example_arm(2)
     >>> ctrl = JointImpedanceController(arm, impedance_gains(arm), 0.001)
     >>> z = np.zeros(2)
-    >>> ctrl(z, z, z, np.array([0.01, 0.0]), z, z).round(4).tolist()   # K e (1 + kp) + ki e dt
-    [0.0243, 0.0]
+    >>> ctrl(z, z, z, np.array([0.01, 0.0]), z, z).round(4).tolist()   # K e (1 + kp + ki dt), K = 2 k r**2
+    [0.192, 0.0]
     """
 
     def __init__(self, arm, gains: ImpedanceGains, dt: float, feed_forward: bool = True):

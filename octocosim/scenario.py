@@ -81,8 +81,8 @@ class ControllerConfig(_Strict):
 
     tip_stiffness: PositiveFloat = Field(20.0, description="equivalent stiffness at the arm tip, N/m")
     damping_ratio: PositiveFloat = Field(1.0, description="impedance damping ratio")
-    torque_kp: NonNegativeFloat = Field(2.0, description="torque PID proportional gain, 1")
-    torque_ki: NonNegativeFloat = Field(40.0, description="torque PID integral gain, 1/s")
+    torque_kp: NonNegativeFloat = Field(10.0, description="torque PID proportional gain, 1")
+    torque_ki: NonNegativeFloat = Field(1000.0, description="torque PID integral gain, 1/s")
     torque_kd: NonNegativeFloat = Field(0.0, description="torque PID derivative gain, s")
     feed_forward: bool = Field(True, description="add the RNE computed torque of the reference")
 
