@@ -149,7 +149,7 @@ class Run:
         if s.mode == "direct":
             from .direct import DirectSimulation
 
-            return DirectSimulation(self.arm_model, self.object_model, arm_start, obj_start, self.h)
+            return DirectSimulation(self.arm_model, self.object_model, arm_start, obj_start, self.h, substeps=8)
         kind = "me" if s.mode == "model-exchange" else "cs"
         arm_path, obj_path = self._fmu_paths(kind)
         arm = FMUInstance(arm_path, kind, arm_start, [v.name for v in self.arm_model.inputs],

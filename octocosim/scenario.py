@@ -72,7 +72,7 @@ class DetectionConfig(_Strict):
 
     threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad, or 'auto'")
     margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
-    floor: NonNegativeFloat = Field(0.0002, description="rad added to the auto threshold")
+    floor: NonNegativeFloat = Field(0.0001, description="rad added to the auto threshold")
     hold_steps: PositiveInt = Field(2, description="consecutive steps over threshold before a contact counts")
 
 
