@@ -20,8 +20,9 @@ torque (default arm ``models/arm_4link.yaml``, joint 1 blocked)
       sample at 100 Hz (0 to 5 Hz);
     * ``control-rate``: 0 to 0.05 cycles per control sample (50 Hz at 1 ms),
       with the amplitude cut to what the motor can deliver there
-      (:func:`~octocosim.experiments.deliverable_amplitude`; 1 N.m would need
-      about 2.9 N.m of command against the 1.5 N.m limit).
+      (:func:`~octocosim.experiments.deliverable_amplitude`; with the default
+      torque PI, 1 N.m would need about 6.9 N.m of command against the
+      1.5 N.m limit, so about 0.17 N.m is used).
 
     Plots ``bode.png`` and ``chirp.png``.
 

@@ -138,8 +138,8 @@ class TorqueDrive:
     >>> arm = example_arm(2)
     >>> c = TorqueDrive(arm, impedance_gains(arm), 0.001, feed_forward=False)
     >>> z = np.zeros(2)
-    >>> c(z, z, z, z, z, z, tau_override=[0.5, np.nan]).round(4).tolist()
-    [1.52, 0.0]
+    >>> c(z, z, z, z, z, z, tau_override=[0.1, np.nan]).round(4).tolist()   # (1 + kp + ki dt) 0.1
+    [1.2, 0.0]
     """
 
     def __init__(self, arm, gains, dt: float, feed_forward: bool = True):
@@ -289,7 +289,7 @@ def deliverable_amplitude(arm, gains, joint: int, f_top: float, h: float = 0.001
     >>> from octocosim.arm import example_arm
     >>> arm = example_arm(1)
     >>> round(deliverable_amplitude(arm, impedance_gains(arm), 0, 5.0), 2)
-    1.27
+    1.33
     """
     _, cmd = _torque_model(arm, gains, joint, h, friction)
     w = 2 * np.pi * np.linspace(0.0, f_top, 200)

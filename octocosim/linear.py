@@ -336,9 +336,9 @@ def static_tip_stiffness(arm, gains: ImpedanceGains, q0=None, direction=(0.0, 1.
     """Static stiffness (N/m) of the controlled arm's tip along the world `direction`.
 
     ``1 / (d^T G(0) d)`` with ``G`` the closed loop's tip compliance from
-    :func:`closed_loop`.  For one joint it is ``K / r**2``; for joints in
-    series, whose compliances add, the straight arm with
-    :func:`~octocosim.control.impedance_gains` gives ``tip_stiffness / n``.
+    :func:`closed_loop`.  For one joint it is ``K / r**2``; joints in series
+    add their compliances ``r_j**2 / K_j``, and the straight arm with
+    :func:`~octocosim.control.impedance_gains` presents its ``tip_stiffness``.
 
     Examples
     --------
@@ -346,7 +346,7 @@ def static_tip_stiffness(arm, gains: ImpedanceGains, q0=None, direction=(0.0, 1.
     >>> from octocosim.control import impedance_gains
     >>> arm = example_arm(4)
     >>> round(static_tip_stiffness(arm, impedance_gains(arm, 20.0)), 6)
-    5.0
+    20.0
     """
     sys = closed_loop(arm, gains, q0, dt=None, friction=friction, blocked=blocked)
     G = np.asarray(control.dcgain(sys[["tip_x", "tip_y"], ["f_tip_x", "f_tip_y"]]), dtype=float)

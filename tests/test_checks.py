@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+import control
 import numpy as np
 import pytest
 
@@ -12,8 +13,8 @@ from octocosim.control import JointImpedanceController, impedance_gains
 from octocosim.experiments import (TorqueDrive, chirp_response, chirp_signal, deliverable_amplitude, impedance_step,
                                    static_stiffness, torque_chirp)
 
-#: Torque gains fast enough for the 20 ms motor to realise the impedance (the defaults, 2 and 40, are not).
-FAST = dict(torque_kp=10.0, torque_ki=1000.0)
+#: The torque PI gains that were the defaults before: too slow for the 20 ms motor to realise the impedance.
+SLOW = dict(torque_kp=2.0, torque_ki=40.0)
 
 
 @pytest.fixture(scope="module")
@@ -37,29 +38,41 @@ def test_static_stiffness_within_5_percent(arm1, k):
 
 
 def test_torque_loop_removes_friction_dead_band(arm1):
-    """Without the torque PID, Coulomb friction leaves a rising/falling force gap; with it, hardly any."""
+    """Without the torque PID, Coulomb friction leaves a rising/falling force gap (mN); the default loop's
+    integral settles within each hold, so the gap closes; the old slow PI left a trace of it."""
     with_loop = static_stiffness(arm1, impedance_gains(arm1, 10.0), levels=5)
+    slow = static_stiffness(arm1, impedance_gains(arm1, 10.0, **SLOW), levels=5)
     without = static_stiffness(arm1, impedance_gains(arm1, 10.0, torque_kp=0.0, torque_ki=0.0), levels=5)
-    assert without.hysteresis > 4 * with_loop.hysteresis > 0
-    assert abs(without.error) > abs(with_loop.error)
+    print(f"hysteresis: no loop {without.hysteresis * 1e3:.3f} mN, slow PI {slow.hysteresis * 1e3:.3f} mN, "
+          f"default {with_loop.hysteresis * 1e3:.2e} mN")
+    assert without.hysteresis > 1e-3
+    assert without.hysteresis > 4 * slow.hysteresis > 0
+    assert abs(with_loop.hysteresis) < 1e-3 * without.hysteresis
+    assert abs(without.error) > abs(slow.error) > abs(with_loop.error)
 
 
 @pytest.mark.parametrize("zeta", [1.0, 0.5])
 def test_step_response_natural_frequency_and_damping(arm1, zeta):
-    s = impedance_step(arm1, impedance_gains(arm1, 20.0, zeta, **FAST), duration=1.2)
+    s = impedance_step(arm1, impedance_gains(arm1, 20.0, zeta), duration=1.2)
     assert s.wn_target == pytest.approx(np.sqrt(0.2 / (4e-4 + 0.418 * 0.04 ** 2)))
     assert s.zeta_target == pytest.approx(zeta)
     print(f"zeta={zeta}: wn {s.wn:.3f} ({100 * s.wn_error:+.2f} %), zeta {s.zeta:.3f} ({100 * s.zeta_error:+.2f} %)")
     assert abs(s.wn_error) < 0.05 and abs(s.zeta_error) < 0.05
 
 
-def test_default_torque_gains_are_too_slow_for_the_target(arm1):
-    """With the default PI (2, 40) the measured natural frequency falls well short, as the linear model says."""
+def test_old_torque_gains_are_too_slow_for_the_target(arm1):
+    """With the former default PI (2, 40) the measured natural frequency falls well short, as the linear model
+    says; with the defaults (10, 1000) both meet it."""
     from octocosim.experiments import fit_second_order
 
-    s = impedance_step(arm1, impedance_gains(arm1, 20.0), duration=1.2)
-    _, wn_model, _ = fit_second_order(s.t, s.model_displacement)
-    assert s.wn_error < -0.1 and wn_model < 0.95 * s.wn_target
+    for gains, slow in ((SLOW, True), ({}, False)):
+        s = impedance_step(arm1, impedance_gains(arm1, 20.0, **gains), duration=1.2)
+        _, wn_model, _ = fit_second_order(s.t, s.model_displacement)
+        print(f"{gains or 'defaults'}: wn {100 * s.wn_error:+.1f} % (model {100 * (wn_model / s.wn_target - 1):+.1f} %)")
+        if slow:
+            assert s.wn_error < -0.1 and wn_model < 0.95 * s.wn_target
+        else:
+            assert abs(s.wn_error) < 0.05 and abs(wn_model / s.wn_target - 1) < 0.05
 
 
 @pytest.mark.parametrize("sweep", ["paper", "control-rate"])
@@ -70,7 +83,13 @@ def test_torque_chirp_gain_within_10_percent_of_model(arm4, sweep):
     else:
         f_top, dur = 50.0, 4.0
         amp = deliverable_amplitude(arm4, g, 0, f_top)
-        assert 0.3 < amp < 0.5
+        # continuous hand model of the command: (s(1+kp) + ki)(T s + 1) / (T s^2 + (1+kp) s + ki); the
+        # discrete loop's hold and delay ask a little more
+        T = arm4.spec.links[0].motor_time_constant
+        cmd = control.tf(np.polymul([1 + g.torque_kp, g.torque_ki], [T, 1]), [T, 1 + g.torque_kp, g.torque_ki])
+        peak = np.abs(cmd.frequency_response(2 * np.pi * np.linspace(0, f_top, 200)).complex).max()
+        hand = 0.8 * g.torque_limit[0] / peak
+        assert 0.85 * hand < amp < hand
     r = torque_chirp(arm4, g, 0, amp, f_top, dur)
     assert r.cmd_peak_model < r.torque_limit
     assert r.freq[-1] > 0.9 * f_top
@@ -82,11 +101,18 @@ def test_torque_chirp_gain_within_10_percent_of_model(arm4, sweep):
 
 
 def test_compliant_stop_shows_friction(arm4):
-    """On the arm's own stop the blocked joint moves a little and friction lowers the measured torque."""
+    """On the arm's own stop the blocked joint moves a little and Coulomb friction lowers the measured torque
+    (without Coulomb friction the compliant stop tracks the model)."""
     g = impedance_gains(arm4)
-    rigid = torque_chirp(arm4, g, 0, 0.4, 50.0, 3.0)
-    soft = torque_chirp(arm4, g, 0, 0.4, 50.0, 3.0, stop_factor=1.0)
-    assert abs(soft.gain_error[-1]) > 2 * abs(rigid.gain_error[-1])
+    amp = deliverable_amplitude(arm4, g, 0, 50.0)
+    rigid = torque_chirp(arm4, g, 0, amp, 50.0, 3.0)
+    soft = torque_chirp(arm4, g, 0, amp, 50.0, 3.0, stop_factor=1.0)
+    smooth = torque_chirp(arm4, g, 0, amp, 50.0, 3.0, stop_factor=1.0, parameters={"coulomb[1]": 0.0})
+    print(f"gain error at the top: rigid stop {100 * rigid.gain_error[-1]:+.2f} %, compliant stop "
+          f"{100 * soft.gain_error[-1]:+.2f} %, compliant without Coulomb {100 * smooth.gain_error[-1]:+.2f} %")
+    assert soft.gain_error[-1] < -0.03
+    assert soft.gain_error[-1] < rigid.gain_error[-1] - 0.05
+    assert soft.gain_error[-1] < smooth.gain_error[-1] - 0.03 and abs(smooth.gain_error[-1]) < 0.03
 
 
 def test_chirp_estimator_against_a_known_filter():
@@ -153,16 +179,18 @@ def test_check_cli_torque(tmp_path, capsys, monkeypatch):
 
 
 def test_check_cli_impedance_exit_status(tmp_path, models_dir, capsys):
-    """Default gains fail the natural-frequency check (exit 1); a scenario with a fast torque loop passes."""
+    """Default gains pass every check (exit 0); a scenario with the old slow torque loop fails wn (exit 1)."""
     from octocosim.checks import check_cli
 
-    assert check_cli(_args("impedance", None, tmp_path / "default")) == 1
-    assert "FAIL" in capsys.readouterr().out
-    sc = tmp_path / "fast.yaml"
-    sc.write_text(f"name: fast\narm: {models_dir / 'arm_1link.yaml'}\nobject: {models_dir / 'square_200g.yaml'}\n"
-                  "object_pose: [0.3, 0.0, 0.0]\ncontroller: {torque_kp: 10.0, torque_ki: 1000.0}\n")
-    assert check_cli(_args("impedance", str(sc), tmp_path / "fast")) == 0
+    assert check_cli(_args("impedance", None, tmp_path / "default")) == 0
+    assert "FAIL" not in capsys.readouterr().out
     for f in ("checks.csv", "force_displacement.csv", "force_displacement.png", "step_response.png"):
-        assert (tmp_path / "fast" / f).stat().st_size > 0
-    header = (tmp_path / "fast" / "force_displacement.csv").read_text().splitlines()[0]
+        assert (tmp_path / "default" / f).stat().st_size > 0
+    header = (tmp_path / "default" / "force_displacement.csv").read_text().splitlines()[0]
     assert header.startswith("tip_stiffness_N_per_m,displacement_m,force_N")
+    sc = tmp_path / "slow.yaml"
+    sc.write_text(f"name: slow\narm: {models_dir / 'arm_1link.yaml'}\nobject: {models_dir / 'square_200g.yaml'}\n"
+                  "object_pose: [0.3, 0.0, 0.0]\ncontroller: {torque_kp: 2.0, torque_ki: 40.0}\n")
+    assert check_cli(_args("impedance", str(sc), tmp_path / "slow")) == 1
+    failed = [line for line in capsys.readouterr().out.splitlines() if line.rstrip().endswith("FAIL")]
+    assert len(failed) == 1 and failed[0].startswith("natural frequency")

@@ -78,12 +78,12 @@ def test_static_tip_stiffness_of_joints_in_series(arm4):
     """Tip compliance of the straight arm is sum_j r_j^2 / K_j (independent of the closed-loop matrices)."""
     lengths = arm4.spec.link_array("length")
     lever = np.cumsum(lengths[::-1])[::-1]
-    K = tip_to_joint_stiffness(20.0, lever)
     g = impedance_gains(arm4, 20.0)
-    assert np.allclose(g.stiffness, K)
-    expected = 1.0 / np.sum(lever ** 2 / K)
+    expected = 1.0 / np.sum(lever ** 2 / g.stiffness)
     assert static_tip_stiffness(arm4, g) == pytest.approx(expected, rel=1e-9)
-    assert expected == pytest.approx(20.0 / 4)  # impedance_gains' tip_stiffness is per joint, not the arm's
+    # impedance_gains shares the compliance equally among the joints in series: the arm presents 20 N/m.
+    assert expected == pytest.approx(20.0, rel=1e-12)
+    assert np.allclose(g.stiffness, 4 * tip_to_joint_stiffness(20.0, lever))
 
 
 def test_discrete_and_continuous_models_agree_at_low_frequency(arm1):
