@@ -68,11 +68,12 @@ def test_old_torque_gains_are_too_slow_for_the_target(arm1):
     for gains, slow in ((SLOW, True), ({}, False)):
         s = impedance_step(arm1, impedance_gains(arm1, 20.0, **gains), duration=1.2)
         _, wn_model, _ = fit_second_order(s.t, s.model_displacement)
-        print(f"{gains or 'defaults'}: wn {100 * s.wn_error:+.1f} % (model {100 * (wn_model / s.wn_target - 1):+.1f} %)")
+        wn_model_error = wn_model / s.wn_target - 1
+        print(f"{gains or 'defaults'}: wn {100 * s.wn_error:+.1f} % (model {100 * wn_model_error:+.1f} %)")
         if slow:
             assert s.wn_error < -0.1 and wn_model < 0.95 * s.wn_target
         else:
-            assert abs(s.wn_error) < 0.05 and abs(wn_model / s.wn_target - 1) < 0.05
+            assert abs(s.wn_error) < 0.05 and abs(wn_model_error) < 0.05
 
 
 @pytest.mark.parametrize("sweep", ["paper", "control-rate"])
