@@ -1,0 +1,33 @@
+# The method's documented limit (paper Section 7: "concave objects cannot be accurately
+# represented with these methods"): the many-link arm of the Section 6.1 simulation
+# (models/arm_30link.yaml) explores a concave L (models/l_shape.yaml, 0.1 m outline, arms
+# 0.05 m wide).  The arm's links bridge the L's notch and the inverse convex hull is convex,
+# so at best the reconstruction is the L's convex hull, which adds the triangle cut off by the
+# notch's diagonal: an area error of 0.00125 / 0.0075 = 16.7 % however many attempts are made.
+#
+# Sequence as scenarios/cuboid_30link.yaml: three base positions pi/4 apart about the object's
+# estimate, two attempts each, back amount 0.7 rad.
+# Geometry (an assumption): the L's 0.1 m bottom edge lies along the ray at 0.35 rad from the
+# base, from 0.60 m to 0.70 m out, 5 mm beyond the links' 0.01 m capsule radius, on the arm's
+# counter-clockwise side; the notch faces away from the base, so the wrapping links meet it.
+name: l_shape_30link
+description: Concave L explored by the 30-link arm - the inverse convex hull cannot see the notch
+arm: ../models/arm_30link.yaml
+object: ../models/l_shape.yaml
+base_pose: [0.0, 0.0, 0.0]
+object_pose: [0.5833, 0.2733, 0.35]
+simulation:
+  mode: gauss-seidel
+  fmi_version: 2
+  step: 0.001
+sequence:
+  positions: 3
+  position_angle: 0.7853981633974483
+  attempts_per_position: 2
+  back_amount: 0.7
+  joint_speed: 0.3
+  initial_amplitude: 0.1
+  seed: 1
+hull:
+  a_exp: 0.05
+  points_per_link: 100
