@@ -1,9 +1,11 @@
 # The method's documented limit (paper Section 7: "concave objects cannot be accurately
 # represented with these methods"): the many-link arm of the Section 6.1 simulation
 # (models/arm_30link.yaml) explores a concave L (models/l_shape.yaml, 0.1 m outline, arms
-# 0.05 m wide).  The arm's links bridge the L's notch and the inverse convex hull is convex,
-# so at best the reconstruction is the L's convex hull, which adds the triangle cut off by the
-# notch's diagonal: an area error of 0.00125 / 0.0075 = 16.7 % however many attempts are made.
+# 0.05 m wide).  A link wrapped around the L rests on the notch's two outer corners and bridges
+# it, so no contact lies inside the notch and the reconstruction bridges it too.  Bridged by a
+# straight line, the notch adds the triangle cut off by its diagonal: an area error of
+# 0.00125 / 0.0075 = 16.7 %, however many attempts are made.  (The inverse convex hull itself
+# would follow a notch it had points in: it is the contacts that are missing.)
 #
 # Sequence as scenarios/cuboid_30link.yaml: three base positions pi/4 apart about the object's
 # estimate, two attempts each, back amount 0.7 rad.

@@ -49,3 +49,4 @@ def test_the_schema_rejects_what_load_scenario_rejects(tmp_path):
 def test_schema_command_writes_the_schema(tmp_path):
     assert main(["schema", "-o", str(tmp_path / "s.json")]) == 0
     assert json.loads((tmp_path / "s.json").read_text()) == json.loads(json.dumps(scenario_schema()))
+
