@@ -31,6 +31,7 @@ pure rotation under uniform pressure, an approximation when both combine.
 
 from __future__ import annotations
 
+import functools
 from typing import Sequence
 
 import casadi as ca
@@ -282,6 +283,51 @@ def object_state(pose: Sequence[float] = (0.0, 0.0, 0.0), twist: Sequence[float]
     return np.array([*pose, *twist, *([0.0] * (5 * n_links))], dtype=float)
 
 
+_BROAD_MARGIN = 0.01  # m of slack in the broad phase: the narrow phase runs before any touch
+
+
+@functools.lru_cache(maxsize=None)
+def _link_contact_functions(sizes: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
+    """Narrow and broad-phase-miss contact of one link with all convex pieces of the object.
+
+    Both take ``a, b, va, vb, pose, twist, vertices (all pieces), rounding_radius,
+    link_radius, contact`` and give ``force`` (on the link), ``point``,
+    ``depth``, ``in_contact``.  For several pieces the force is the sum and the
+    point the depth-weighted mean of the pieces' points (the deepest piece's
+    when none touches).  The miss gives zero force at the link surface point
+    nearest the object's centroid, a finite, sensible point of application.
+    """
+    sym = ca.SX.sym
+    n_v = sum(sizes)
+    a, b, va, vb = sym("a", 2), sym("b", 2), sym("va", 2), sym("vb", 2)
+    pose, twist, verts = sym("pose", 3), sym("twist", 3), sym("vertices", 2 * n_v)
+    ro, rl, cp = sym("rounding_radius"), sym("link_radius"), sym("contact", 5)
+    funcs = {K: contact_function(K) for K in set(sizes)}
+    first, total, wsum, pw, depth, best_sd, p_best = 0, ca.SX.zeros(2), 0, ca.SX.zeros(2), 0, None, None
+    for K in sizes:
+        d, _, f, pt, _, sd = funcs[K](a, b, va, vb, pose, twist, verts[2 * first:2 * (first + K)], ro, rl, cp)
+        first += K
+        total, wsum, pw, depth = total + f, wsum + d, pw + d * pt, ca.fmax(depth, d)
+        if best_sd is None:
+            best_sd, p_best = sd, pt
+        else:
+            p_best = ca.if_else(sd < best_sd, pt, p_best)
+            best_sd = ca.fmin(sd, best_sd)
+    point = p_best if len(sizes) == 1 else ca.if_else(wsum > 0, pw / ca.fmax(wsum, _TINY2), p_best)
+    ins = [a, b, va, vb, pose, twist, verts, ro, rl, cp]
+    names = ["a", "b", "va", "vb", "pose", "twist", "vertices", "rounding_radius", "link_radius", "contact"]
+    near = ca.Function("link_contact", ins, [total, point, depth, ca.if_else(depth > 0, 1.0, 0.0)], names,
+                       ["force", "point", "depth", "in_contact"])
+    ab = b - a
+    t = ca.fmin(ca.fmax(_dot(pose[0:2] - a, ab) / ca.fmax(_dot(ab, ab), _TINY2), 0.0), 1.0)
+    c = a + t * ab
+    towards = pose[0:2] - c
+    surface = c + rl * towards / ca.sqrt(_dot(towards, towards) + _TINY2)
+    far = ca.Function("link_contact_miss", ins, [ca.SX.zeros(2), surface, ca.SX(0), ca.SX(0)], names,
+                      ["force", "point", "depth", "in_contact"])
+    return near, far
+
+
 def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[float] = 0.01) -> OdeModel:
     """The object with ``n_links`` capsule links in contact, as an :class:`OdeModel`.
 
@@ -306,47 +352,48 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     n = int(n_links)
     if n < 1:
         raise ValueError(f"object_model: n_links={n_links}; needs >= 1")
-    sym = ca.SX.sym
-    X = sym("x", 6 + 5 * n)
-    U = sym("u", 4 * (n + 1))
     items = spec.parameter_items(n, link_radius)
-    P = sym("p", len(items))
     pidx = {name: i for i, (name, _) in enumerate(items)}
+    near, far = _link_contact_functions(sizes)
+    # Broad phase: a link farther from the centroid than the object's circumradius plus its own
+    # radius cannot touch, and the generated C then skips the narrow phase altogether (a lazy
+    # switch), which is most of the model's cost, since most links touch nothing most of the time.
+    lazy = ca.Function.conditional("link_contact_lazy", [far], near)
+    X = ca.MX.sym("x", 6 + 5 * n)
+    U = ca.MX.sym("u", 4 * (n + 1))
+    P = ca.MX.sym("p", len(items))
     prm = lambda name: P[pidx[name]]  # noqa: E731
     pts = [U[2 * j:2 * j + 2] for j in range(n + 1)]
     vel = [U[2 * (n + 1) + 2 * j:2 * (n + 1) + 2 * j + 2] for j in range(n + 1)]
     pose, twist = X[0:3], X[3:6]
     cp = ca.vertcat(*(prm(name) for name in CONTACT_PARAMETERS))
-    funcs = {K: contact_function(K) for K in set(sizes)}
+    n_v = sum(sizes)
+    verts = ca.vertcat(*(prm(f"vertex[{k}].{ax}") for k in range(1, n_v + 1) for ax in "xy"))
+    vxy = ca.reshape(verts, 2, n_v)
+    reach = ca.sqrt(ca.mmax(ca.sum1(vxy * vxy))) + prm("rounding_radius")
     forces, points, depths, flags = [], [], [], []
-    wrench = ca.SX.zeros(3)
+    wrench = ca.MX.zeros(3)
     for i in range(1, n + 1):
-        first, total, wsum, pw, depth_i, best_sd, p_best = 1, ca.SX.zeros(2), 0, ca.SX.zeros(2), 0, None, None
-        for piece, K in enumerate(sizes):
-            verts = ca.vertcat(*(prm(f"vertex[{first + k}].{ax}") for k in range(K) for ax in "xy"))
-            first += K
-            d, _, f, pt, _, sd = funcs[K](pts[i - 1], pts[i], vel[i - 1], vel[i], pose, twist, verts,
-                                          prm("rounding_radius"), prm(f"link_radius[{i}]"), cp)
-            total = total + f
-            wsum, pw, depth_i = wsum + d, pw + d * pt, ca.fmax(depth_i, d)
-            if best_sd is None:
-                best_sd, p_best = sd, pt
-            else:
-                p_best = ca.if_else(sd < best_sd, pt, p_best)
-                best_sd = ca.fmin(sd, best_sd)
-        point = p_best if len(sizes) == 1 else ca.if_else(wsum > 0, pw / ca.fmax(wsum, _TINY2), p_best)
-        forces.append(total)
+        a, b = pts[i - 1], pts[i]
+        lr = prm(f"link_radius[{i}]")
+        ab = b - a
+        t = ca.fmin(ca.fmax(ca.dot(pose[0:2] - a, ab) / ca.fmax(ca.dot(ab, ab), _TINY2), 0.0), 1.0)
+        gap = ca.norm_2(a + t * ab - pose[0:2]) - (reach + lr + _BROAD_MARGIN)
+        branch = ca.if_else(gap > 0, 0, 1)
+        f, point, depth, flag = lazy(branch, a, b, vel[i - 1], vel[i], pose, twist, verts, prm("rounding_radius"),
+                                     lr, cp)
+        forces.append(f)
         points.append(point)
-        depths.append(depth_i)
-        flags.append(ca.if_else(depth_i > 0, 1.0, 0.0))
+        depths.append(depth)
+        flags.append(flag)
         # Newton's third law, with the torque taken at the same point as the link's force.
-        wrench = wrench + ca.vertcat(-total[0], -total[1], _cross(point - pose[0:2], -total))
+        wrench = wrench + ca.vertcat(-f[0], -f[1], _cross(point - pose[0:2], -f))
     oprm = ca.vertcat(*(prm(name) for name in OBJECT_PARAMETERS))
     # Impulse states: each link's force integrated over time, and its force-weighted point, so that
     # a co-simulation master can hand the arm the force averaged over a communication step, which
     # passes on every bit of momentum the object received, however briefly a stiff contact lasted.
     mags = [ca.sqrt(ca.dot(f, f) + 1e-18) - 1e-9 for f in forces]
-    xdot = ca.vertcat(_object_dynamics(X[:6], wrench, oprm), *forces,
+    xdot = ca.vertcat(object_dynamics_function()(X[:6], wrench, oprm), *forces,
                       *[m * pt for m, pt in zip(mags, points)], *mags)
     y = ca.vertcat(X[0], X[1], X[2], *forces, *points, *depths, *flags)
 
@@ -391,5 +438,6 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     tag = "x".join(str(s) for s in sizes)
     model = OdeModel(f"object_k{tag}_l{n}", states, inputs, params, outputs,
                      ca.Function("rhs", [X, U, P], [xdot]), ca.Function("out", [X, U, P], [y]),
-                     description=f"free planar object ({tag} vertices) on a table, in contact with {n} capsule links")
+                     description=f"free planar object ({tag} vertices) on a table, in contact with {n} capsule links",
+                     expand=False)
     return model

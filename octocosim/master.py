@@ -250,7 +250,24 @@ def impulse_names(n_links: int) -> list[str]:
     return names + [f"impulse_weight[{i}]" for i in range(1, n_links + 1)]
 
 
-class CoSimulation:
+class _Coupled:
+    """What both couplings share: two instances, their name-matched connections, the outputs."""
+
+    def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int):
+        self.arm, self.obj, self.h, self.n_cmd = arm, obj, float(h), n_cmd
+        self._a_out, self._o_in, self._o_out, self._a_in = _coupling(arm, obj)
+        self.t = 0.0
+
+    @property
+    def arm_outputs(self) -> np.ndarray:
+        return self.arm.outputs
+
+    @property
+    def object_outputs(self) -> np.ndarray:
+        return self.obj.outputs
+
+
+class CoSimulation(_Coupled):
     """Arm and object co-simulation FMUs stepped at a fixed communication step.
 
     Parameters
@@ -275,11 +292,9 @@ class CoSimulation:
 
     def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int,
                  mode: str = "gauss-seidel", order=("arm", "object"), coupling: str = "impulse"):
-        self.arm, self.obj, self.h, self.mode = arm, obj, float(h), mode
+        super().__init__(arm, obj, h, n_cmd)
+        self.mode = mode
         self.order = tuple(order)
-        self.n_cmd = n_cmd
-        self._a_out, self._o_in, self._o_out, self._a_in = _coupling(arm, obj)
-        self.t = 0.0
         self.coupling = coupling
         if coupling == "impulse":
             n = sum(1 for name in arm.input_names if name.startswith("f_contact[")) // 2
@@ -298,14 +313,6 @@ class CoSimulation:
             self._last = obj.outputs[self._imp].copy()
         self._push_arm_to_object()
         self._push_object_to_arm()
-
-    @property
-    def arm_outputs(self) -> np.ndarray:
-        return self.arm.outputs
-
-    @property
-    def object_outputs(self) -> np.ndarray:
-        return self.obj.outputs
 
     def _push_arm_to_object(self):
         self.obj.inputs[self._o_in] = self.arm.outputs[self._a_out]
@@ -357,7 +364,7 @@ class CoSimulation:
         self.obj.write_inputs()
 
 
-class ModelExchangeSimulation:
+class ModelExchangeSimulation(_Coupled):
     """Arm and object model-exchange FMUs integrated as one ODE.
 
     A Dormand-Prince 5(4) solver with error control (relative tolerance
@@ -375,12 +382,10 @@ class ModelExchangeSimulation:
 
     def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int, rtol: float = 1e-6,
                  atol: float = 1e-9):
-        self.arm, self.obj, self.h, self.n_cmd = arm, obj, float(h), n_cmd
+        super().__init__(arm, obj, h, n_cmd)
         self.rtol, self.atol = rtol, atol
-        self._a_out, self._o_in, self._o_out, self._a_in = _coupling(arm, obj)
         self.na = len(arm.md.derivatives)
         self.no = len(obj.md.derivatives)
-        self.t = 0.0
         self._dt = h / 4
         self._bufs = {}
         for inst, n in ((arm, self.na), (obj, self.no)):
@@ -391,14 +396,6 @@ class ModelExchangeSimulation:
         self.x = np.concatenate([self._get_states(arm), self._get_states(obj)])
         self.n_rhs = 0
         self._eval(self.t, self.x)
-
-    @property
-    def arm_outputs(self) -> np.ndarray:
-        return self.arm.outputs
-
-    @property
-    def object_outputs(self) -> np.ndarray:
-        return self.obj.outputs
 
     def _get_states(self, inst: FMUInstance) -> np.ndarray:
         x, _, xp, _ = self._bufs[id(inst)]

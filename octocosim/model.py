@@ -67,6 +67,9 @@ class OdeModel:
     out: object
     description: str = ""
     integer_parameters: dict[str, int] = field(default_factory=dict)
+    #: False if the functions hold lazy branches (``casadi.Function.conditional``) that
+    #: code generation must keep: expanding them to SX would evaluate every branch.
+    expand: bool = True
 
     @property
     def x0(self) -> np.ndarray:

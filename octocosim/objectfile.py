@@ -66,12 +66,15 @@ class TableSpec(BaseModel):
 
     ``stiction_velocity`` is the regularisation speed: below breakaway the
     object creeps at about ``stiction_velocity * f / sqrt(1 - f**2)`` for a
-    push ``f`` times the breakaway force (0.23 mm/s at f = 0.75).
+    push ``f`` times the breakaway force (0.45 mm/s at f = 0.75, 0.83 mm/s at
+    f = 0.9).  It also sets how stiff the friction is at rest (time constant
+    ``stiction_velocity / (mu g)``, 0.14 ms here), which the co-simulation FMU's
+    explicit integrator must resolve: smaller is truer but slower.
     """
 
     model_config = _CFG
     mu: NonNeg = 0.3
-    stiction_velocity: Positive = 2e-4
+    stiction_velocity: Positive = 4e-4
     gravity: Positive = 9.81
 
 

@@ -222,7 +222,8 @@ class Run:
                 if j >= 0 and q_model is not None:
                     worst[j:] = np.maximum(worst[j:], np.abs(q_model[j:] - q[j:]))
                 cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
-                q_model = model.step(q_ref, qd_ref, qdd_ref)
+                # The model is only consulted while a joint sweeps; it restarts at each sweep anyway.
+                q_model = model.step(q_ref, qd_ref, qdd_ref) if seq.phase == "sweep" else None
                 sim.step(cmd)
         finally:
             self._free(sim)
@@ -297,7 +298,7 @@ class Run:
                                       f"joint {seq.moving_joint + 1} sweeping")
                     q_pred = q if q_model is None else q_model.copy()
                     cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
-                    q_model = model.step(q_ref, qd_ref, qdd_ref)
+                    q_model = model.step(q_ref, qd_ref, qdd_ref) if seq.phase == "sweep" else None
                     objo = sim.object_outputs
                     self.truth.append(np.concatenate(([t, seq.moving_joint, self._loaded(seq.moving_joint, out, objo)],
                                                       objo[flags])))

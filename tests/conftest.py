@@ -29,6 +29,22 @@ def scenarios_dir() -> Path:
     return SCENARIOS
 
 
+@pytest.fixture(scope="session")
+def arm1():
+    """One module of the paper's arm (models/arm_1link.yaml)."""
+    from octocosim import load_arm
+
+    return load_arm(MODELS / "arm_1link.yaml")
+
+
+@pytest.fixture(scope="session")
+def arm4():
+    """The paper's four-module arm (models/arm_4link.yaml)."""
+    from octocosim import load_arm
+
+    return load_arm(MODELS / "arm_4link.yaml")
+
+
 # ---- FMU fixtures (tests/test_fmu*.py): each FMU is built once per session ----
 
 FMU_VARIANTS = [(2, "me"), (2, "cs"), (3, "me"), (3, "cs")]

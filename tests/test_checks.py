@@ -8,23 +8,12 @@ import control
 import numpy as np
 import pytest
 
-from octocosim.arm import load_arm
 from octocosim.control import JointImpedanceController, impedance_gains
 from octocosim.experiments import (TorqueDrive, chirp_response, chirp_signal, deliverable_amplitude, impedance_step,
                                    static_stiffness, torque_chirp)
 
 #: The torque PI gains that were the defaults before: too slow for the 20 ms motor to realise the impedance.
 SLOW = dict(torque_kp=2.0, torque_ki=40.0)
-
-
-@pytest.fixture(scope="module")
-def arm1(models_dir):
-    return load_arm(models_dir / "arm_1link.yaml")
-
-
-@pytest.fixture(scope="module")
-def arm4(models_dir):
-    return load_arm(models_dir / "arm_4link.yaml")
 
 
 @pytest.mark.parametrize("k", [10.0, 20.0, 40.0])

@@ -12,16 +12,6 @@ from octocosim.linear import (closed_loop, impedance_parameters, linearise_plant
                               target_admittance, target_impedance, torque_loop)
 
 
-@pytest.fixture(scope="module")
-def arm1(models_dir):
-    return load_arm(models_dir / "arm_1link.yaml")
-
-
-@pytest.fixture(scope="module")
-def arm4(models_dir):
-    return load_arm(models_dir / "arm_4link.yaml")
-
-
 @pytest.mark.parametrize("k", [10.0, 20.0, 40.0])
 def test_admittance_dc_gain_is_compliance(arm1, k):
     m, b, kt = impedance_parameters(impedance_gains(arm1, k), 0, lever=0.1)

@@ -76,8 +76,11 @@ def model_identifier(model: OdeModel, fmi_version: int, kind: str) -> str:
     return f"{base}_fmi{fmi_version}_{kind}"
 
 
-def _as_sx(fun: ca.Function, name: str) -> ca.Function:
-    """`fun` renamed to `name`, expanded to SX when possible (faster, exact sparsity)."""
+def _as_sx(fun: ca.Function, name: str, expand: bool = True) -> ca.Function:
+    """`fun` renamed to `name`, expanded to SX when possible (faster, exact sparsity) and allowed."""
+    if fun.is_a("MXFunction") and not expand:
+        ins = [ca.MX.sym(f"i{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
+        return ca.Function(name, ins, fun.call(ins), ["x", "u", "p"], ["o"])
     if fun.is_a("MXFunction"):
         try:
             fun = fun.expand()
@@ -137,8 +140,8 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
     if fmi_version not in (2, 3) or kind not in ("me", "cs"):
         raise ValueError(f"fmi_version must be 2 or 3 and kind 'me' or 'cs', got {fmi_version!r}, {kind!r}")
     model.check()
-    rhs = _as_sx(model.rhs, "ocs_rhs")
-    out = _as_sx(model.out, "ocs_out")
+    rhs = _as_sx(model.rhs, "ocs_rhs", model.expand)
+    out = _as_sx(model.out, "ocs_out", model.expand)
     nx, nu, npar, ny = len(model.states), len(model.inputs), len(model.parameters), len(model.outputs)
 
     vr_x = 1
