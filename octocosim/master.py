@@ -25,6 +25,7 @@ microseconds per call, and the master makes six calls per step.
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import tempfile
 from pathlib import Path
@@ -191,7 +192,9 @@ class FMUInstance:
     def write_inputs(self) -> None:
         """Send :attr:`inputs` to the FMU; a non-finite input is refused, naming it."""
         if self._n_in:
-            if not np.isfinite(self.inputs).all():
+            # One dot product is cheaper than isfinite().all(); NaN and inf survive it (a huge but
+            # finite value may overflow it, hence the exact check behind).
+            if not math.isfinite(self.inputs.dot(self.inputs)) and not np.isfinite(self.inputs).all():
                 k = int(np.flatnonzero(~np.isfinite(self.inputs))[0])
                 raise FMUError(f"{self.label}: input {self.input_names[k]} is {self.inputs[k]} at t={self.t:.4f} s")
             if self.fmi == 2:
@@ -208,7 +211,7 @@ class FMUInstance:
             st = self._get(self._c, self._out_vr, self._n_out, self._out_ptr, self._n_out)
         if st > 1:
             self._check(st, "getting outputs")
-        if not np.isfinite(self.outputs).all():
+        if not math.isfinite(self.outputs.dot(self.outputs)) and not np.isfinite(self.outputs).all():
             bad = self.output_names[int(np.flatnonzero(~np.isfinite(self.outputs))[0])]
             raise FMUError(f"{self.label}: output {bad} is {self.outputs[self.output_names.index(bad)]} "
                            f"at t={self.t:.4f} s")
@@ -235,6 +238,13 @@ class FMUInstance:
         except Exception:
             pass
         shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+
+def _as_slice(index: np.ndarray):
+    """A slice for consecutive indices (a view, cheaper than fancy indexing), else the indices."""
+    if len(index) and np.all(np.diff(index) == 1):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
 
 
 def _coupling(arm: FMUInstance, obj: FMUInstance):
@@ -310,6 +320,8 @@ class CoSimulation(_Coupled):
             self._p_out = np.array([obj.output_names.index(f"p_contact[{i}].{a}") for i in range(1, n + 1)
                                     for a in "xy"])
             self._n = n
+            self._imp, self._f_in, self._p_in, self._p_out = (_as_slice(i) for i in
+                                                                (self._imp, self._f_in, self._p_in, self._p_out))
             self._last = obj.outputs[self._imp].copy()
         self._push_arm_to_object()
         self._push_object_to_arm()
@@ -320,15 +332,19 @@ class CoSimulation(_Coupled):
     def _push_object_to_arm(self, averaged: bool = False):
         self.arm.inputs[self._a_in] = self.obj.outputs[self._o_out]
         if averaged and self.coupling == "impulse":
+            n = self._n
             now = self.obj.outputs[self._imp]
             delta = now - self._last
-            self._last = now.copy()
-            n = self._n
-            self.arm.inputs[self._f_in] = delta[:2 * n] / self.h
+            self._last[:] = now
+            self.arm.inputs[self._f_in] = delta[:2 * n] * (1.0 / self.h)
             weight = delta[4 * n:]
-            point = delta[2 * n:4 * n].reshape(n, 2) / np.maximum(weight, 1e-300)[:, None]
-            inst = self.obj.outputs[self._p_out].reshape(n, 2)
-            self.arm.inputs[self._p_in] = np.where((weight > 1e-12)[:, None], point, inst).ravel()
+            touched = weight > 1e-12
+            if touched.any():
+                point = delta[2 * n:4 * n].reshape(n, 2) / np.maximum(weight, 1e-300)[:, None]
+                inst = self.obj.outputs[self._p_out].reshape(n, 2)
+                self.arm.inputs[self._p_in] = np.where(touched[:, None], point, inst).ravel()
+            else:
+                self.arm.inputs[self._p_in] = self.obj.outputs[self._p_out]
 
     def step(self, tau_cmd: np.ndarray) -> None:
         """Advance both FMUs by one communication step with motor command `tau_cmd`."""
