@@ -38,12 +38,13 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
         raise ValueError("object inputs not all provided by arm outputs: "
                          + ", ".join(v.name for v, i in zip(object_model.inputs, o_in) if i is None))
 
-    # The coupled right-hand side as one SX function; the Runge-Kutta stages call it (MX), so the
-    # generated C holds the model once instead of 4 * substeps inlined copies.
-    xs = ca.SX.sym("x", na + no)
-    taus = ca.SX.sym("tau", n_cmd)
-    pas = ca.SX.sym("pa", len(arm_model.parameters))
-    pos = ca.SX.sym("po", len(object_model.parameters))
+    # The coupled right-hand side as one function that the Runge-Kutta stages call, so the generated
+    # C holds the model once instead of 4 * substeps inlined copies.  It is MX, like the object
+    # model, so the object's lazy broad phase survives code generation.
+    xs = ca.MX.sym("x", na + no)
+    taus = ca.MX.sym("tau", n_cmd)
+    pas = ca.MX.sym("pa", len(arm_model.parameters))
+    pos = ca.MX.sym("po", len(object_model.parameters))
     xa, xo = xs[:na], xs[na:]
     ya = arm_model.out(xa, ca.DM.zeros(len(arm_model.inputs)), pas)
     uo = ca.vertcat(*[ya[i] for i in o_in])
