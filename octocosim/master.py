@@ -71,14 +71,18 @@ class FMUInstance:
     """
 
     def __init__(self, path, kind: str, start_values: dict, inputs: list[str], outputs: list[str],
-                 instance_name: str | None = None):
+                 instance_name: str | None = None, start_time: float = 0.0, check_inputs: bool = True):
         from fmpy import extract, read_model_description
 
         self.path = Path(path)
         self.kind = kind
+        self.check_inputs = check_inputs
         self.md = read_model_description(str(self.path))
         self.fmi = int(self.md.fmiVersion[0])
         self.label = instance_name or self.md.modelName
+        if (self.md.coSimulation if kind == "cs" else self.md.modelExchange) is None:
+            what = "co-simulation" if kind == "cs" else "model exchange"
+            raise FMUError(f"{self.label}: {self.path.name} is not a {what} FMU")
         self._unzipdir = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix="octocosim-fmu-"))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         for name in list(inputs) + list(outputs) + list(start_values):
@@ -94,9 +98,11 @@ class FMUInstance:
         self._in_ptr = self.inputs.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self._out_ptr = self.outputs.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self._n_in, self._n_out = n_in, n_out
+        starts = {v.name: v.start for v in self.md.modelVariables}
+        self.inputs[:] = [float(starts[n]) if starts[n] is not None else 0.0 for n in inputs]
         self._fmu = self._instantiate()
-        self.t = 0.0
-        self.initialize(start_values)
+        self.t = float(start_time)
+        self.initialize(start_values, start_time)
 
     # -- set-up ---------------------------------------------------------------
     def _instantiate(self):
@@ -194,7 +200,8 @@ class FMUInstance:
         if self._n_in:
             # One dot product is cheaper than isfinite().all(); NaN and inf survive it (a huge but
             # finite value may overflow it, hence the exact check behind).
-            if not math.isfinite(self.inputs.dot(self.inputs)) and not np.isfinite(self.inputs).all():
+            if (self.check_inputs and not math.isfinite(self.inputs.dot(self.inputs))
+                    and not np.isfinite(self.inputs).all()):
                 k = int(np.flatnonzero(~np.isfinite(self.inputs))[0])
                 raise FMUError(f"{self.label}: input {self.input_names[k]} is {self.inputs[k]} at t={self.t:.4f} s")
             if self.fmi == 2:
@@ -231,12 +238,14 @@ class FMUInstance:
         self._read_outputs()
 
     def free(self) -> None:
-        """Terminate and free the instance and its extracted files."""
-        try:
-            self._fmu.terminate()
+        """Terminate and free the instance and its extracted files (again is harmless)."""
+        if getattr(self, "_fmu", None) is not None:
+            try:
+                self._fmu.terminate()
+            except Exception:  # an instance in error may refuse to terminate; it is freed all the same
+                pass
             self._fmu.freeInstance()
-        except Exception:
-            pass
+            self._fmu = None
         shutil.rmtree(self._unzipdir, ignore_errors=True)
 
 
