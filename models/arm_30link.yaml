@@ -4,7 +4,8 @@
 # From the paper:   "a simulated robot that consists of greater number of smaller links".
 # Assumptions (no figures given):  30 links of 0.04 m (1.2 m in all); 0.05 kg per link with the
 #                   centre of mass at mid-link and a uniform-rod inertia (0.05 * 0.04^2 / 12);
-#                   light joint friction; motor lag 20 ms; torque limit 0.5 N.m; joint limits
+#                   light joint friction; motor lag 20 ms; torque limit 3 N.m (the base joint
+#                   swings 0.72 kg.m2 of arm: 0.5 N.m could not even start a sweep); joint limits
 #                   +-2.6 rad; capsule radius 0.01 m.
 # Compact form: n_links copies of one link.
 name: arm_30link
@@ -19,7 +20,7 @@ link:
   viscous: 0.002
   coulomb: 0.001
   motor_time_constant: 0.02
-  torque_limit: 0.5
+  torque_limit: 3.0
   q_min: -2.6
   q_max: 2.6
   radius: 0.01

@@ -38,7 +38,8 @@ def rotate_pose_about(pose, centre, angle: float) -> tuple[float, float, float]:
     return (centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy, pose[2] + angle)
 
 
-def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None):
+def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None,
+                positions: list[int] | None = None):
     """Inverse convex hull of discretised end configurations.
 
     Parameters
@@ -49,37 +50,67 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
     a_exp : float or 'auto'
     radius : array of n floats, optional
         The links' capsule radii.  A link touches the object with its
-        surface, not its axis, so each link is first moved by its radius
-        towards the object's side (the side of the centre of inversion,
-        estimated as the mean of the link points); without this the model
+        surface, not its axis, so each link is first moved by its radius to
+        its counter-clockwise side, the side an Octograsp meets the object
+        with (every joint sweeps counter-clockwise); without this the model
         would be inflated by the radius all round.
+    positions : list of int, optional
+        The base position of each configuration, for the origin below.
 
     Returns
     -------
     HullResult
 
+    Notes
+    -----
+    The centre of inversion must lie inside the object.  The paper takes the
+    mean of the contact locations, which touch alone does not give exactly;
+    the mean of all link points is dragged towards the base by the part of
+    the arm that reaches out to the object.  Here the origin is where the
+    arm's curls agree: each end configuration, closed from tip back to base,
+    encloses a region; the regions of one base position are intersected
+    (skipping any that would empty it), and the origin is the mean of the
+    positions' centroids.  If no configuration encloses anything, the mean
+    of the points is used.
+
     Examples
     --------
-    Four thick links lying around a unit square centred at the origin:
+    Four thick links lying counter-clockwise around a 2 x 2 square at the origin:
 
     >>> sq = [np.array([[-1.5, -1.1], [1.5, -1.1]]), np.array([[1.1, -1.5], [1.1, 1.5]]),
     ...       np.array([[1.5, 1.1], [-1.5, 1.1]]), np.array([[-1.1, 1.5], [-1.1, -1.5]])]
     >>> round(reconstruct(sq, 100, 0.05, radius=[0.1]).polygon.area, 1)
     4.0
     """
+    from shapely.geometry import Polygon
+
     from .hull import discretise_links, inverse_convex_hull
 
     segments = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in configurations])
     if radius is not None:
         r = np.concatenate([np.broadcast_to(np.asarray(radius, float), (len(c) - 1,)) for c in configurations])
-        centre = discretise_links(segments, points_per_link).mean(axis=0)
         d = segments[:, 1] - segments[:, 0]
-        normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
-        side = np.sign(np.einsum("ij,ij->i", normal, centre - segments.mean(axis=1)))
-        shift = (r * np.where(side == 0, 1.0, side))[:, None] * normal
-        segments = segments + shift[:, None, :]
+        left = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
+        segments = segments + (r[:, None] * left)[:, None, :]
     points = discretise_links(segments, points_per_link)
-    return inverse_convex_hull(points, a_exp=a_exp)
+    positions = list(positions) if positions is not None else [0] * len(configurations)
+    centres = []
+    for pos in dict.fromkeys(positions):
+        common = None
+        for c, p in zip(configurations, positions):
+            if p != pos:
+                continue
+            region = Polygon(np.vstack([c, c[:1]])).buffer(0)
+            if region.area <= 0:
+                continue
+            if common is None:
+                common = region
+            elif common.intersection(region).area > 0:
+                common = common.intersection(region)
+        if common is not None:
+            centres.append([common.centroid.x, common.centroid.y])
+    origin = np.mean(centres, axis=0) if centres else None
+    return inverse_convex_hull(points, a_exp=a_exp, origin=origin)
 
 
 class Run:
@@ -399,7 +430,7 @@ class Run:
         hull = self.scenario.hull
         try:
             res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
-                              radius=_per_link(self.arm, "radius"))
+                              radius=_per_link(self.arm, "radius"), positions=[a["position"] for a in self.attempts])
         except OctocosimError as e:
             self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
             return
