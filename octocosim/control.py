@@ -244,14 +244,16 @@ class ReferenceModel:
         n = arm.n
         model = arm.ode_model()
         ctrl = controller_function(arm)
-        x = ca.SX.sym("x", 3 * n)
-        refs = ca.SX.sym("refs", 3 * n)
-        st = ca.SX.sym("state", 2 * n)
-        g = ca.SX.sym("gains", 3 * n + 5)
-        p = ca.SX.sym("p", len(arm.p))
-        y = model.out(x, ca.SX.zeros(len(model.inputs)), p)
+        # MX with calls: the generated C holds the arm model once, not 4 * substeps inlined copies
+        # (which for 30 links takes minutes to compile).
+        x = ca.MX.sym("x", 3 * n)
+        refs = ca.MX.sym("refs", 3 * n)
+        st = ca.MX.sym("state", 2 * n)
+        g = ca.MX.sym("gains", 3 * n + 5)
+        p = ca.MX.sym("p", len(arm.p))
+        y = model.out(x, ca.DM.zeros(len(model.inputs)), p)
         cmd, st_next, _ = ctrl(y[:n], y[n:2 * n], y[2 * n:3 * n], refs[:n], refs[n:2 * n], refs[2 * n:], st, g, p)
-        u = ca.vertcat(cmd, ca.SX.zeros(len(model.inputs) - n))
+        u = ca.vertcat(cmd, ca.DM.zeros(len(model.inputs) - n))
         h = dt / substeps
         xk = x
         for _ in range(substeps):
