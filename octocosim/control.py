@@ -107,7 +107,7 @@ def arm_parameter(arm, name: str) -> np.ndarray:
     return np.array([arm.p[names.index(f"{name}[{i + 1}]")] for i in range(arm.n)], dtype=float)
 
 
-def controller_function(arm) -> "ca.Function":
+def controller_function(arm):
     """The control law of one period as a CasADi function, for code generation.
 
     ``ctrl(q, qd, tau_meas, q_ref, qd_ref, qdd_ref, state, gains, p) -> (tau_cmd, state_next, tau_des)``

@@ -19,7 +19,7 @@ import numpy as np
 from .evaluate import detection_scores
 from .fileio import atomic_write, write_json_atomic
 
-__all__ = ["write_results", "print_summary", "make_figures", "report_cli", "compare_cli"]
+__all__ = ["write_results", "print_summary", "report_cli", "compare_cli", "compare_rows"]
 
 
 def _write_csv(path: Path, header: list[str], rows) -> None:
@@ -125,6 +125,8 @@ def write_results(run, out: Path) -> dict:
     summary = _nan_to_none(summary)
     write_json_atomic(out / "summary.json", summary)
     try:
+        from .figures import make_figures
+
         make_figures(out)
     except Exception as e:  # a figure must never cost the results
         summary["figure_error"] = str(e)
@@ -151,16 +153,6 @@ def print_summary(summary: dict, out: Path) -> None:
     print(f"  results in {out}")
 
 
-def make_figures(out: Path) -> list[Path]:
-    """Draw the pictures of a results directory from its files; returns their paths.
-
-    See :mod:`octocosim.figures` for what each picture shows.
-    """
-    from .figures import make_figures as _make
-
-    return _make(out)
-
-
 def _load_summary(directory) -> dict:
     from .errors import OctocosimError
 
@@ -177,6 +169,8 @@ def report_cli(args) -> int:
     """``octocosim report DIR``: rebuild the report from the files, without re-running."""
     out = Path(args.directory)
     summary = _load_summary(out)
+    from .figures import make_figures
+
     made = make_figures(out)
     print_summary(summary, out)
     for p in made:

@@ -15,12 +15,11 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from .errors import FMUError, OctocosimError
+from .errors import OctocosimError
 
 __all__ = ["run_scenario", "Run", "reconstruct", "rotate_pose_about"]
 

@@ -33,11 +33,10 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, field_validator, model_validator

@@ -30,6 +30,18 @@ def scenarios_dir() -> Path:
 
 
 @pytest.fixture(scope="session")
+def full_run(tmp_path_factory):
+    """The whole square_4link scenario on the FMUs, once per session: (exit status, summary, directory)."""
+    import json
+
+    from octocosim.cli import main
+
+    out = tmp_path_factory.mktemp("square_4link")
+    status = main(["run", str(SCENARIOS / "square_4link.yaml"), "-o", str(out), "-q"])
+    return status, json.loads((out / "summary.json").read_text()), out
+
+
+@pytest.fixture(scope="session")
 def arm1():
     """One module of the paper's arm (models/arm_1link.yaml)."""
     from octocosim import load_arm

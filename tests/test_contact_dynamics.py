@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from octocosim import ObjectSpec, load_object, object_dynamics_function, object_model
+from octocosim import load_object, object_dynamics_function, object_model
 from reference import ARM_LINK_LENGTH, ARM_LINK_MASS, ARM_LINK_RADIUS, MAX_ARM_FORCE
 
 LINK_INERTIA = ARM_LINK_MASS * ARM_LINK_LENGTH ** 2 / 12

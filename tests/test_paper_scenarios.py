@@ -54,22 +54,12 @@ def test_schema_command_writes_the_schema(tmp_path):
 
 # ---- accuracy targets (paper Section 6), on shortened runs ----
 
-@pytest.fixture(scope="module")
-def square_4link_direct(tmp_path_factory) -> dict:
-    """square_4link as the paper ran it (2 positions x 4 attempts), in-process simulation."""
-    from octocosim.runner import run_scenario
-
-    out = tmp_path_factory.mktemp("square_4link")
-    return run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False,
-                        overrides={"simulation.mode": "direct"})
-
-
-def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(square_4link_direct):
+def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(full_run):
     # Paper Section 6: moving the base to a second position rotated by pi "reduced [the error]
-    # significantly ..., dropping by about 30%".
-    s = square_4link_direct
+    # significantly ..., dropping by about 30%".  The run is the session's full FMU run.
+    _, s, _ = full_run
     assert s["status"] == "completed" and s["attempts"] == 8
     errors = s["area_error_after_attempt"]
     assert errors[7] <= 0.7 * errors[3]
     # the paper's square moved less than 16 mm in four attempts
-    assert s["object_displacement_max_m"] < 0.016
+    assert s["object_displacement_first_position_m"] < 0.016

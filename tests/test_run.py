@@ -14,18 +14,10 @@ import pytest
 from shapely import wkt
 
 from octocosim import load_object
-from octocosim.cli import main
 from octocosim.runner import run_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "square_4link.yaml"
-
-
-@pytest.fixture(scope="session")
-def full_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("square_4link")
-    status = main(["run", str(SCENARIO), "-o", str(out), "-q"])
-    return status, json.loads((out / "summary.json").read_text()), out
 
 
 def test_full_run_completes_and_writes_every_result(full_run):
