@@ -73,12 +73,13 @@ class ImpedanceGains:
 
 
 def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0,
-                    torque_kp: float = 10.0, torque_ki: float = 1000.0, torque_kd: float = 0.0) -> ImpedanceGains:
+                    torque_kp: float = 10.0, torque_ki: float = 1000.0, torque_kd: float = 0.0,
+                    damping_inertia: str = "held") -> ImpedanceGains:
     """Gains of the joint-based impedance law for `arm`.
 
-    ``K_j = n k_tip r_j**2`` (the module docstring says why); the inertia
-    seen by joint j is the diagonal of the straight arm's mass matrix (every
-    other joint held), and ``B_j = 2 zeta sqrt(K_j I_j)``.
+    ``K_j = n k_tip r_j**2`` (the module docstring says why) and
+    ``B_j = 2 zeta sqrt(K_j I_j)``, with ``I_j`` the inertia joint j sees in
+    the straight arm.
 
     Parameters
     ----------
@@ -88,12 +89,27 @@ def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0
         N/m at the tip of the straight arm, for every joint.
     damping_ratio : float
         Damping ratio of each joint's impedance about the straight arm.
+    damping_inertia : {'held', 'free'}
+        ``'held'``: the diagonal of the mass matrix, the inertia joint j moves
+        when every other joint is held.  ``'free'``: ``1 / (M^-1)_jj``, the
+        far smaller inertia it moves when the others are free, as they are
+        at the high frequencies a discrete controller must not excite.  Long
+        chains of light links need ``'free'`` to be stable at a 1 ms control
+        step (30 links of 50 g: ``'held'`` puts discrete closed-loop poles
+        far outside the unit circle); short heavy arms are better damped
+        with ``'held'``.
     """
     n = arm.n
     lengths = arm_parameter(arm, "length")
     lever = np.cumsum(lengths[::-1])[::-1]  # joint j to tip
     K = n * tip_to_joint_stiffness(tip_stiffness, lever)
-    inertia = np.diag(arm.mass_matrix(np.zeros(n))).copy()
+    M = arm.mass_matrix(np.zeros(n))
+    if damping_inertia == "held":
+        inertia = np.diag(M).copy()
+    elif damping_inertia == "free":
+        inertia = 1.0 / np.diag(np.linalg.inv(M))
+    else:
+        raise ValueError(f"damping_inertia={damping_inertia!r}: expected 'held' or 'free'")
     B = 2.0 * damping_ratio * np.sqrt(K * inertia)
     return ImpedanceGains(np.asarray(K, float), B, inertia, float(torque_kp), float(torque_ki),
                           float(torque_kd), arm_parameter(arm, "torque_limit"))

@@ -205,7 +205,8 @@ class Run:
         from .control import JointImpedanceController, ReferenceModel, impedance_gains
 
         c = self.scenario.controller
-        gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd)
+        gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd,
+                                c.damping_inertia)
         return (JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward),
                 ReferenceModel(self.arm, gains, self.h, feed_forward=c.feed_forward))
 

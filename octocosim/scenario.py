@@ -85,6 +85,8 @@ class ControllerConfig(_Strict):
     torque_ki: NonNegativeFloat = Field(1000.0, description="torque PID integral gain, 1/s")
     torque_kd: NonNegativeFloat = Field(0.0, description="torque PID derivative gain, s")
     feed_forward: bool = Field(True, description="add the RNE computed torque of the reference")
+    damping_inertia: Literal["held", "free"] = Field(
+        "held", description="inertia the damping is sized for: others held (diagonal of M) or free (1/(M^-1)_jj)")
 
 
 class SequenceConfig(_Strict):

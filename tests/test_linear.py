@@ -106,3 +106,17 @@ def test_bad_arguments(arm1, models_dir):
     # at rest under gravity the motor torque balances it: still an equilibrium
     g = linearise_plant(grav, [0.0])
     assert g.nstates == 3
+
+
+def test_free_inertia_damping_stabilises_a_long_light_chain_at_1ms(models_dir):
+    """30 links of 50 g: damping sized for the held-joint inertia (diagonal of M) puts discrete poles
+    far outside the unit circle at the 1 ms control step; sized for the free inertia 1/(M^-1)_jj the
+    loop stays on or inside it.  The 4-link arm's default is unaffected by the option's existence."""
+    arm30 = load_arm(models_dir / "arm_30link.yaml")
+    held = impedance_gains(arm30, 2.0, 1.0, 2.0, 40.0, damping_inertia="held")
+    free = impedance_gains(arm30, 2.0, 1.0, 2.0, 40.0, damping_inertia="free")
+    assert np.all(free.damping < held.damping)
+    assert max(abs(closed_loop(arm30, held, dt=0.001, friction="tangent").poles())) > 10
+    assert max(abs(closed_loop(arm30, free, dt=0.001, friction="tangent").poles())) < 1 + 1e-3
+    with pytest.raises(ValueError, match="damping_inertia"):
+        impedance_gains(arm30, damping_inertia="diagonal")
