@@ -33,6 +33,7 @@ __all__ = [
     "controller_function",
     "JointImpedanceController",
     "ReferenceModel",
+    "reference_substeps",
 ]
 
 
@@ -233,6 +234,24 @@ class JointImpedanceController:
         return self._out_cmd
 
 
+def reference_substeps(arm, dt: float) -> int:
+    """Runge-Kutta steps per period that :class:`ReferenceModel` needs for `arm` (see there).
+
+    Examples
+    --------
+    >>> from octocosim.arm import example_arm
+    >>> reference_substeps(example_arm(4), 0.001)
+    8
+    """
+    from .arm import arm_parameter_names
+
+    n = arm.n
+    cv = float(arm.p[arm_parameter_names(n).index("coulomb_velocity")])
+    slope = arm_parameter(arm, "viscous") + arm_parameter(arm, "coulomb") / cv
+    free = 1.0 / np.diag(np.linalg.inv(arm.mass_matrix(np.zeros(n))))
+    return max(8, int(np.ceil(dt * float(np.max(slope / free)))))
+
+
 class ReferenceModel:
     """The model reference of the contact detector (paper Section 2.1).
 
@@ -249,15 +268,24 @@ class ReferenceModel:
     gains : ImpedanceGains
     dt : float
     feed_forward : bool
-    substeps : int
+    substeps : int, optional
+        Runge-Kutta steps per period.  By default enough that ``h * lambda <= 1``
+        for the stiffest joint friction, ``lambda = (viscous + coulomb /
+        coulomb_velocity) / I_free`` with ``I_free = 1 / (M^-1)_jj``, and at
+        least 8: the regularised Coulomb friction of a light joint is stiff,
+        and a model that integrates it unstably predicts nonsense (30 links of
+        50 g need 17).
     """
 
-    def __init__(self, arm, gains: ImpedanceGains, dt: float, feed_forward: bool = True, substeps: int = 8):
+    def __init__(self, arm, gains: ImpedanceGains, dt: float, feed_forward: bool = True,
+                 substeps: int | None = None):
         import casadi as ca
 
         from .codegen import compile_functions
 
         n = arm.n
+        if substeps is None:
+            substeps = reference_substeps(arm, dt)
         model = arm.ode_model()
         ctrl = controller_function(arm)
         # MX with calls: the generated C holds the arm model once, not 4 * substeps inlined copies
