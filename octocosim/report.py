@@ -143,9 +143,14 @@ def print_summary(summary: dict, out: Path) -> None:
         errs = ", ".join(f"{e:.1f}" for e in s["area_error_after_attempt"])
         print(f"  area error after each attempt (%): {errs}")
     d = s["detection"]
-    if d.get("precision") is not None:
-        print(f"  contact detection: precision {d['precision']:.2f}, recall {d['recall']:.2f}, "
-              f"max delay {1000 * (d['max_delay'] or 0):.0f} ms")
+
+    def ratio(v):  # undefined (None) when nothing was detected, or nothing was there to detect
+        return "n/a" if v is None else f"{v:.2f}"
+
+    if d.get("precision") is not None or d.get("recall") is not None:
+        delay = "n/a" if d.get("max_delay") is None else f"{1000 * d['max_delay']:.0f} ms"
+        print(f"  contact detection: precision {ratio(d['precision'])}, recall {ratio(d['recall'])}, "
+              f"max delay {delay}")
     print(f"  object displaced up to {1000 * s['object_displacement_max_m']:.1f} mm")
     if s.get("real_time_factor"):
         print(f"  {s['simulated_time_s']:.1f} s simulated in {s['wall_time_s']:.1f} s "

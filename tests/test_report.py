@@ -71,3 +71,15 @@ def test_compare_rows_of_identical_runs_have_no_difference(tiny_square_results):
 def test_compare_needs_two_results_directories(tiny_square_results, tmp_path, capsys):
     assert main(["compare", str(tiny_square_results), str(tmp_path)]) == 2
     assert "summary.json" in capsys.readouterr().err
+
+
+def test_summary_prints_when_detection_is_undefined(tmp_path, capsys):
+    """A run in which every detection was false has no recall and no delay: still one clean summary."""
+    from octocosim.report import print_summary
+
+    s = {"scenario": "s", "status": "completed", "stopped": None, "area_error_after_attempt": [50.0],
+         "detection": {"precision": 0.0, "recall": None, "max_delay": None},
+         "object_displacement_max_m": 0.0, "real_time_factor": None}
+    print_summary(s, tmp_path)
+    out = capsys.readouterr().out
+    assert "precision 0.00, recall n/a, max delay n/a" in out
