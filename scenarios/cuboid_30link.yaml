@@ -18,10 +18,12 @@
 # Status: this scenario validates and runs, but the 30-link arm's controller is not yet fit for
 # it.  At the 1 ms control step the default impedance (damping sized for the held-joint inertia)
 # is unstable for this long chain of 50 g links (discrete closed-loop poles far outside the unit
-# circle, see tests/test_linear.py), so the free-motion calibration gives thresholds of radians
-# and detection fails; controller.damping_inertia: free stabilises the linear loop but the run
-# still misbehaves.  With ideal (kinematic) contact the same sequence and reconstruction give
-# 9.8, 7.4, 4.9, 5.0 % after attempts 1-4 (paper: 19.9 -> 9 -> 4 %).
+# circle, see tests/test_linear.py).  With controller.tip_stiffness: 0.5 and
+# controller.damping_inertia: free a straight-arm sweep is stable (0.3 mrad tracking error) and
+# the calibration is exact (model error 3e-7 rad), but straightening all 30 joints from the
+# random initial curl still goes unstable, and the detector then reports false contacts.
+# With ideal (kinematic) contact the same sequence and reconstruction give 9.8, 7.4, 4.9, 5.0 %
+# after attempts 1-4 (paper: 19.9 -> 9 -> 4 %).
 name: cuboid_30link
 description: Paper Section 6.1 simulation - 30-link arm, cuboid, 3 positions (pi/4 apart) x 2 attempts, back amount 0.7 rad
 arm: ../models/arm_30link.yaml
