@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .control import arm_parameter
 from .errors import OctocosimError
 
 __all__ = ["run_scenario", "Run", "reconstruct", "rotate_pose_about"]
@@ -129,7 +130,7 @@ class Run:
         self.object_spec = load_object(sc.resolve("object"))
         self.n = self.arm.n
         self.arm_model = self.arm.ode_model()
-        radius = _per_link(self.arm, "radius")
+        radius = arm_parameter(self.arm, "radius")
         self.object_model = object_model(self.object_spec, self.n)
         self._object_params = dict(self.object_spec.parameter_items(self.n, link_radius=radius))
         self.h = sc.simulation.step
@@ -211,7 +212,7 @@ class Run:
                 ReferenceModel(self.arm, gains, self.h, feed_forward=c.feed_forward))
 
     def _sweep_limits(self) -> np.ndarray:
-        limit = _per_link(self.arm, "q_max") - 0.05
+        limit = arm_parameter(self.arm, "q_max") - 0.05
         if self.scenario.sequence.sweep_limit is not None:
             limit = np.minimum(limit, self.scenario.sequence.sweep_limit)
         return limit
@@ -280,10 +281,10 @@ class Run:
             self.calibrate()
             self._say(f"detection thresholds (rad): {np.array2string(self.thresholds, precision=4)}")
             detector = ContactDetector(self.thresholds, sc.detection.hold_steps)
-            self._loaded_torque = ctrl_gains_stiffness(self) * self.thresholds
-            self._f_out = self.object_model.index("outputs", "f_contact[1].x")
             self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits())
             ctrl, model = self._controller()
+            self._loaded_torque = ctrl.gains.stiffness * self.thresholds
+            self._f_out = self.object_model.index("outputs", "f_contact[1].x")
             base = tuple(sc.base_pose)
             q0 = self._initial_configuration()
             sim = self.sim = self._make_simulation(base, q0, sc.object_pose)
@@ -309,8 +310,6 @@ class Run:
                 q_model = None
                 while seq.phase != "done":
                     t = sim.t
-                    self.where = {"t": round(t, 6), "position": position + 1, "attempt": seq.attempt + 1,
-                                  "phase": seq.phase, "joint": seq.moving_joint + 1}
                     if t >= sc.simulation.max_time:
                         raise _Stop(f"simulated time reached simulation.max_time = {sc.simulation.max_time} s")
                     out = sim.arm_outputs
@@ -342,11 +341,11 @@ class Run:
             self.status = "completed"
         except (_Stop, OctocosimError) as e:
             self.status = "failed"
-            self.where["reason"] = str(e)
+            self.where = {**self._where(sim), "reason": str(e)}
             self._say(f"run stopped: {e}")
         except KeyboardInterrupt:
             self.status = "interrupted"
-            self.where["reason"] = "interrupted by the user (Ctrl-C)"
+            self.where = {**self._where(sim), "reason": "interrupted by the user (Ctrl-C)"}
         finally:
             self.wall_time = time.perf_counter() - t_wall
             self.sim_time = sim.t if sim is not None else 0.0
@@ -354,6 +353,14 @@ class Run:
                                       else tuple(self.scenario.object_pose))
             if sim is not None:
                 self._free(sim)
+
+    def _where(self, sim) -> dict:
+        """Where the run is: simulated time, position, attempt, phase and moving joint (1-based)."""
+        seq = getattr(self, "sequence", None)
+        if sim is None or seq is None:
+            return {"t": 0.0, "phase": "set-up or calibration"}
+        return {"t": round(sim.t, 6), "position": seq.position + 1, "attempt": seq.attempt + 1,
+                "phase": seq.phase, "joint": seq.moving_joint + 1}
 
     def _loaded(self, j: int, arm_out: np.ndarray, obj_out: np.ndarray) -> float:
         """1 if the true contact torque about moving joint `j` (0-based) reaches K_j times its threshold.
@@ -402,8 +409,8 @@ class Run:
         recs = [r for r in self.reconstructions if "polygon" in r]
         if recs:
             model = recs[-1]["polygon"]
-            reach = float(np.sum(_per_link(self.arm, "length")))
-            radius = float(np.max(_per_link(self.arm, "radius")))
+            reach = float(np.sum(arm_parameter(self.arm, "length")))
+            radius = float(np.max(arm_parameter(self.arm, "radius")))
             x, y, h = plan
             c, s_ = math.cos(h), math.sin(h)
             for _ in range(100):
@@ -430,7 +437,7 @@ class Run:
         hull = self.scenario.hull
         try:
             res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
-                              radius=_per_link(self.arm, "radius"), positions=[a["position"] for a in self.attempts])
+                              radius=arm_parameter(self.arm, "radius"), positions=[a["position"] for a in self.attempts])
         except OctocosimError as e:
             self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
             return
@@ -446,20 +453,6 @@ class Run:
 
 class _Stop(Exception):
     pass
-
-
-def ctrl_gains_stiffness(run) -> np.ndarray:
-    """The joint stiffnesses of `run`'s impedance law."""
-    from .control import impedance_gains
-
-    c = run.scenario.controller
-    return impedance_gains(run.arm, c.tip_stiffness, c.damping_ratio).stiffness
-
-
-def _per_link(arm, name: str) -> np.ndarray:
-    from .control import arm_parameter
-
-    return arm_parameter(arm, name)
 
 
 def run_scenario(path, out_dir=None, progress: bool = True, overrides: dict | None = None) -> dict:
