@@ -103,7 +103,7 @@ def _rnea(q, qd, qdd, par: dict, n: int, fext=None, gravity: bool = True):
             r_e = fext[i, 2:4].T - pts[i]
             moment = moment - _cross(r_e, f_i)
             force = force - f_i
-        tau[i] = moment
+        tau[i] = moment + par["armature"][i] * qdd[i]
     return ca.vertcat(*tau)
 
 
@@ -142,7 +142,7 @@ def _aba(q, qd, tau, par: dict, n: int, fext=None):
     u, d, uu = [None] * n, [None] * n, [None] * n
     for i in reversed(range(n)):
         uu[i] = ia[i] @ s[i]
-        d[i] = ca.dot(s[i], uu[i])
+        d[i] = ca.dot(s[i], uu[i]) + par["armature"][i]
         tau_i = tau(i, d[i]) if callable(tau) else tau[i]
         u[i] = tau_i - ca.dot(s[i], pa[i])
         if i > 0:
@@ -232,7 +232,7 @@ class ArmFunctions:
                                             ["qdd"])
         vp, vc, ws = _velocities(q, qd, par, n)
         ke = sum(0.5 * par["mass"][i] * ca.dot(vc[i], vc[i]) + 0.5 * par["inertia"][i] * ws[i] ** 2
-                 for i in range(n))
+                 + 0.5 * par["armature"][i] * qd[i] ** 2 for i in range(n))
         self.kinetic_energy = ca.Function("arm_kinetic_energy", [q, qd, p], [ke], ["q", "qd", "p"], ["T"])
         e, pts = _kinematics(q, par, n)
         coms = [pts[i] + par["com"][i] * e[i] for i in range(n)]

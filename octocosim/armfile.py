@@ -44,6 +44,7 @@ LINK_FIELDS: dict[str, tuple[str, str]] = {
     "mass": ("kg", "link mass, including its module's motor, gearbox and sensors"),
     "com": ("m", "centre-of-mass offset along the link from its joint"),
     "inertia": ("kg.m2", "planar moment of inertia about the centre of mass"),
+    "armature": ("kg.m2", "reflected rotor inertia at the joint (rotor inertia x gear ratio squared)"),
     "viscous": ("N.m.s/rad", "joint viscous friction coefficient"),
     "coulomb": ("N.m", "joint Coulomb friction torque"),
     "motor_time_constant": ("s", "time constant of the motor's first-order torque lag"),
@@ -82,6 +83,9 @@ class LinkSpec(BaseModel):
     mass: _Pos
     com: _NonNeg
     inertia: _Pos
+    #: Optional (0 = direct drive): a geared motor's rotor spins `ratio` times faster than the
+    #: joint, so it adds ``rotor_inertia * ratio**2`` to that joint's diagonal of M only.
+    armature: _NonNeg = 0.0
     viscous: _NonNeg
     coulomb: _NonNeg
     motor_time_constant: _Pos

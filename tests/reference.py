@@ -32,6 +32,8 @@ def pinocchio_chain(spec, base_pose=(0.0, 0.0, 0.0), gravity=(0.0, 0.0)):
                                 pin.SE3.Identity())
         parent = jid
         placement = pin.SE3(np.eye(3), np.array([link.length, 0.0, 0.0]))
+    # Pinocchio's own armature term: added to the joint's diagonal in rnea, crba and aba.
+    model.armature = np.array([link.armature for link in spec.links], dtype=float)
     model.gravity = pin.Motion(np.array([gravity[0], gravity[1], 0.0, 0.0, 0.0, 0.0]))
     return model
 

@@ -22,6 +22,7 @@ def random_spec(n: int, seed: int, friction: bool = True) -> ArmSpec:
         mass = rng.uniform(0.05, 0.6)
         links.append(LinkSpec(length=length, mass=mass, com=rng.uniform(0.0, 1.2) * length,
                               inertia=mass * length ** 2 * rng.uniform(0.02, 0.2),
+                              armature=rng.choice([0.0, rng.uniform(1e-4, 2e-2)]),
                               viscous=rng.uniform(0, 0.05) * friction, coulomb=rng.uniform(0, 0.02) * friction,
                               motor_time_constant=0.02, torque_limit=3.0, q_min=-2.5, q_max=2.5, radius=0.02))
     return ArmSpec(name=f"random{n}", links=links)
@@ -187,3 +188,4 @@ def test_passive_motion_conserves_energy(n):
     assert np.max(np.abs(e - e[0])) / scale < 1e-6
     # The motion must be non-trivial for the check to mean anything.
     assert np.ptp(sol.y[:n], axis=1).max() > 0.5
+

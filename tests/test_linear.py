@@ -6,10 +6,11 @@ import control
 import numpy as np
 import pytest
 
-from octocosim.arm import load_arm
+from octocosim.arm import Arm, load_arm
 from octocosim.control import impedance_gains, tip_to_joint_stiffness
 from octocosim.linear import (closed_loop, impedance_parameters, linearise_plant, static_tip_stiffness,
                               target_admittance, target_impedance, torque_loop)
+from octocosim.scenario import load_scenario
 
 
 @pytest.mark.parametrize("k", [10.0, 20.0, 40.0])
@@ -108,11 +109,16 @@ def test_bad_arguments(arm1, models_dir):
     assert g.nstates == 3
 
 
+def _without_armature(arm):
+    spec = arm.spec.model_copy(update={"links": [lk.model_copy(update={"armature": 0.0}) for lk in arm.spec.links]})
+    return Arm(spec).compile()
+
+
 def test_free_inertia_damping_stabilises_a_long_light_chain_at_1ms(models_dir):
-    """30 links of 50 g: damping sized for the held-joint inertia (diagonal of M) puts discrete poles
-    far outside the unit circle at the 1 ms control step; sized for the free inertia 1/(M^-1)_jj the
-    loop stays on or inside it.  The 4-link arm's default is unaffected by the option's existence."""
-    arm30 = load_arm(models_dir / "arm_30link.yaml")
+    """30 links of 50 g, direct drive: damping sized for the held-joint inertia (diagonal of M) puts
+    discrete poles far outside the unit circle at the 1 ms control step; sized for the free inertia
+    1/(M^-1)_jj the loop stays on or inside it."""
+    arm30 = _without_armature(load_arm(models_dir / "arm_30link.yaml"))
     held = impedance_gains(arm30, 2.0, 1.0, 2.0, 40.0, damping_inertia="held")
     free = impedance_gains(arm30, 2.0, 1.0, 2.0, 40.0, damping_inertia="free")
     assert np.all(free.damping < held.damping)
@@ -120,3 +126,21 @@ def test_free_inertia_damping_stabilises_a_long_light_chain_at_1ms(models_dir):
     assert max(abs(closed_loop(arm30, free, dt=0.001, friction="tangent").poles())) < 1 + 1e-3
     with pytest.raises(ValueError, match="damping_inertia"):
         impedance_gains(arm30, damping_inertia="diagonal")
+
+
+@pytest.mark.parametrize("name, q0", [("straight", np.zeros(30)),
+                                      ("curled", -0.1 * np.random.default_rng(1).random(30)),
+                                      ("wrapped", np.r_[np.zeros(10), np.full(20, 0.3)])])
+def test_cuboid_scenario_gains_are_stable_with_geared_joints(models_dir, scenarios_dir, name, q0):
+    """The cuboid scenario's gains on the 30-link arm as modelled (geared joints, armature 1e-3 kg.m2)
+    keep every discrete closed-loop pole inside the unit circle in the straight, curled and wrapped
+    arm; without the armature the same gains leave poles outside it."""
+    sc = load_scenario(scenarios_dir / "cuboid_30link.yaml")
+    c = sc.controller
+    arm30 = load_arm(models_dir / "arm_30link.yaml")
+    args = (c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd, c.damping_inertia)
+    geared = closed_loop(arm30, impedance_gains(arm30, *args), q0=q0, dt=0.001, friction="tangent")
+    assert max(abs(geared.poles())) < 1.0
+    bare = _without_armature(arm30)
+    direct = closed_loop(bare, impedance_gains(bare, *args), q0=q0, dt=0.001, friction="tangent")
+    assert max(abs(direct.poles())) > 1.005
