@@ -34,6 +34,7 @@ __all__ = [
     "JointImpedanceController",
     "ReferenceModel",
     "reference_substeps",
+    "move_time",
 ]
 
 
@@ -234,6 +235,51 @@ class JointImpedanceController:
         return self._out_cmd
 
 
+def move_time(arm, q_from, q_to, fraction: float = 0.5, samples: int = 41) -> float:
+    """Shortest minimum-jerk move from `q_from` to `q_to` whose computed torque stays in budget.
+
+    Along a straight joint-space path every velocity and acceleration term
+    of the inverse dynamics scales as ``1 / T**2``, so one evaluation of the
+    path at ``T = 1`` gives the shortest ``T`` for which no joint's torque
+    exceeds ``fraction`` of its motor limit (gravity, which does not scale,
+    is taken off the budget first).  A long chain needs this: straightening
+    30 small curls together turns the tip through their sum, and a move timed
+    by the largest joint change alone asks the base motor for several times
+    its limit; a saturated motor leaves its joint unregulated and the light
+    joints beyond it whip.
+
+    Returns 0.0 when the move needs no torque at all (nothing moves), and
+    ``inf`` when gravity alone takes the whole budget.
+
+    Examples
+    --------
+    >>> from octocosim.arm import example_arm
+    >>> arm = example_arm(2)
+    >>> T = move_time(arm, np.zeros(2), np.array([1.0, 0.0]))
+    >>> from octocosim.octograsp import min_jerk
+    >>> peak = max(abs(arm.inverse_dynamics(*min_jerk(np.zeros(2), np.array([1.0, 0.0]), T, t))).max()
+    ...            for t in np.linspace(0, T, 41))
+    >>> round(float(peak / 2.0), 3)   # half the 2 N.m limit, reached at a sample
+    0.5
+    """
+    from .octograsp import min_jerk
+
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    if not np.any(q_to != q_from):
+        return 0.0
+    budget = fraction * arm_parameter(arm, "torque_limit")
+    zero = np.zeros(arm.n)
+    need = 0.0
+    for t in np.linspace(0.0, 1.0, samples):
+        q, qd, qdd = min_jerk(q_from, q_to, 1.0, t)
+        static = arm.inverse_dynamics(q, zero, zero)
+        spare = budget - np.abs(static)
+        if np.any(spare <= 0):
+            return float("inf")
+        need = max(need, float(np.max(np.abs(arm.inverse_dynamics(q, qd, qdd) - static) / spare)))
+    return float(np.sqrt(need))
+
+
 def reference_substeps(arm, dt: float) -> int:
     """Runge-Kutta steps per period that :class:`ReferenceModel` needs for `arm` (see there).
 
@@ -327,10 +373,9 @@ class ReferenceModel:
     def sync(self, q, qd, tau_meas, controller_state=None, joints=None) -> None:
         """Take the measured state (all joints, or only the 0-based `joints`).
 
-        Called for every joint when a sweep begins, and for the joints that
-        do not move on every period: the model then predicts the moving
-        joint's free response given where the rest of the arm really is, so
-        a contact held by another joint does not pollute its prediction.
+        The detector calls it for every joint when a sweep begins; `joints`
+        lets a caller re-take some joints (e.g. those held still) on any
+        period while the rest run free.
         """
         n = self.n
         visc, coul, cv = self._friction

@@ -17,7 +17,7 @@ rates); it never looks at the object.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -179,12 +179,18 @@ class OctograspSequence:
     detector : ContactDetector
     sweep_limit : array
         Largest angle each joint sweeps to (rad).
+    move_time : callable, optional
+        ``move_time(q_from, q_to) -> seconds``: the shortest straighten or
+        unwind move the arm can follow (e.g. :func:`octocosim.control.move_time`,
+        within its torque budget).  A move takes the longer of this and the
+        time the joint speed allows.
     """
 
     n: int
     config: object
     detector: ContactDetector
     sweep_limit: np.ndarray
+    move_time: Optional[Callable[[np.ndarray, np.ndarray], float]] = None
     detections: list = field(default_factory=list)
     sweeps: list = field(default_factory=list)
     position: int = 0
@@ -224,6 +230,8 @@ class OctograspSequence:
         span = float(np.max(np.abs(target - self.q_ref))) if self.n else 0.0
         # A minimum-jerk move peaks at 1.875 times its mean speed.
         duration = max(1.875 * span / self.config.joint_speed, 0.3)
+        if self.move_time is not None:
+            duration = max(duration, float(self.move_time(self.q_ref, target)))
         self._move = _Move(kind, t, duration, q_from=self.q_ref.copy(), q_to=target.copy())
 
     def _start_settle(self, t: float, then: str) -> None:

@@ -211,6 +211,11 @@ class Run:
         return (JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward),
                 ReferenceModel(self.arm, gains, self.h, feed_forward=c.feed_forward))
 
+    def _move_time(self, q_from, q_to) -> float:
+        from .control import move_time
+
+        return move_time(self.arm, q_from, q_to, self.scenario.sequence.torque_budget)
+
     def _sweep_limits(self) -> np.ndarray:
         limit = arm_parameter(self.arm, "q_max") - 0.05
         if self.scenario.sequence.sweep_limit is not None:
@@ -239,7 +244,7 @@ class Run:
             cfg = self.scenario.sequence.model_copy(update={"attempts_per_position": 1})
             # One sweep per joint over at most 1 rad shows the free-motion error without a full attempt's cost.
             seq = OctograspSequence(self.n, cfg, ContactDetector(np.full(self.n, np.inf)),
-                                    np.minimum(self._sweep_limits(), 1.0))
+                                    np.minimum(self._sweep_limits(), 1.0), self._move_time)
             seq.start_position(0.0, np.zeros(self.n), 0)
             worst = np.zeros(self.n)
             n = self.n
@@ -281,7 +286,7 @@ class Run:
             self.calibrate()
             self._say(f"detection thresholds (rad): {np.array2string(self.thresholds, precision=4)}")
             detector = ContactDetector(self.thresholds, sc.detection.hold_steps)
-            self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits())
+            self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits(), self._move_time)
             ctrl, model = self._controller()
             self._loaded_torque = ctrl.gains.stiffness * self.thresholds
             self._f_out = self.object_model.index("outputs", "f_contact[1].x")

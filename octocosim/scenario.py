@@ -99,6 +99,9 @@ class SequenceConfig(_Strict):
     joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
     ramp_time: PositiveFloat = Field(0.05, description="time to reach joint_speed, s")
     settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
+    torque_budget: float = Field(0.5, gt=0.0, le=1.0,
+                                 description="fraction of each motor's torque limit a straighten or unwind move "
+                                             "may ask for (its duration is stretched to fit)")
     initial_amplitude: NonNegativeFloat = Field(0.3, le=1.5, description="random initial joint angles in [-a, 0], rad")
     sweep_limit: Optional[float] = Field(None, description="largest angle a joint sweeps to, rad (default: q_max)")
     base_clearance: NonNegativeFloat = Field(0.04, description="least gap between the straight arm at a new base "

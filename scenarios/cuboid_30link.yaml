@@ -15,15 +15,23 @@
 # The initial joint angles are drawn in [-0.1, 0] rad: 30 joints at the 4-link arm's 0.3 rad
 # would curl the arm into a spiral.
 #
-# Status: this scenario validates and runs, but the 30-link arm's controller is not yet fit for
-# it.  At the 1 ms control step the default impedance (damping sized for the held-joint inertia)
-# is unstable for this long chain of 50 g links (discrete closed-loop poles far outside the unit
-# circle, see tests/test_linear.py).  With controller.tip_stiffness: 0.5 and
-# controller.damping_inertia: free a straight-arm sweep is stable (0.3 mrad tracking error) and
-# the calibration is exact (model error 3e-7 rad), but straightening all 30 joints from the
-# random initial curl still goes unstable, and the detector then reports false contacts.
-# With ideal (kinematic) contact the same sequence and reconstruction give 9.8, 7.4, 4.9, 5.0 %
-# after attempts 1-4 (paper: 19.9 -> 9 -> 4 %).
+# Controller and pace (assumptions, with the evidence in tests/test_linear.py and
+# tests/test_control.py): tip stiffness 2 N/m with damping sized for the free joint inertia
+# keeps every discrete closed-loop pole inside the unit circle for the geared arm
+# (armature 1e-3 kg.m2) straight, curled and wrapped; a 1.2 m arm at the 4-link arm's
+# 0.3 rad/s hits the cuboid with three times the momentum, so joints sweep at 0.1 rad/s with
+# 0.3 s ramps (no motor saturates), and straighten/unwind moves are timed to need at most half
+# of each motor's torque (sequence.torque_budget).
+#
+# Status: NOT yet reproduced.  The arm is now stable, the calibration is exact (free-motion
+# model error 1e-13 rad) and the base sweep finds the long face (contact 2 ms after first
+# touch, object moved 12 mm).  But once links 16-19 press on the face, every later joint's
+# sweep is stopped within 10-500 ms by a false contact: the reference model's free distal
+# joints drift from the real ones by more than 1e-3 rad while nothing touches them, so the
+# arm never wraps the far corner and the area error stays above 100 %.  Taking the held
+# joints as measured every period, or holding them rigid in the model (hybrid dynamics),
+# did not remove it.  With ideal (kinematic) contact the same sequence and reconstruction give
+# 9.8, 7.4, 4.9, 5.0 % after attempts 1-4 (paper: 19.9 -> 9 -> 4 %).
 name: cuboid_30link
 description: Paper Section 6.1 simulation - 30-link arm, cuboid, 3 positions (pi/4 apart) x 2 attempts, back amount 0.7 rad
 arm: ../models/arm_30link.yaml
@@ -34,12 +42,16 @@ simulation:
   mode: gauss-seidel
   fmi_version: 2
   step: 0.001
+controller:
+  tip_stiffness: 2.0
+  damping_inertia: free
 sequence:
+  ramp_time: 0.3
   positions: 3
   position_angle: 0.7853981633974483
   attempts_per_position: 2
   back_amount: 0.7
-  joint_speed: 0.3
+  joint_speed: 0.1
   initial_amplitude: 0.1
   seed: 1
 hull:
