@@ -8,7 +8,7 @@ generated from CasADi models.
 The public API is re-exported here in data-flow order: errors and the model
 contract, scenario files, arm dynamics, object and contact, co-simulation
 master (and the direct in-process reference), controller and its linear
-models and experiments, Octograsp sequence, inverse convex hull and its
+models and experiments, the momentum observer, Octograsp sequence, inverse convex hull and its
 test shapes, evaluation, running, figures and reports, the parameter
 studies and sweeps.
 """
@@ -27,6 +27,7 @@ from .direct import *  # noqa: F401,F403
 from .control import *  # noqa: F401,F403
 from .linear import *  # noqa: F401,F403
 from .experiments import *  # noqa: F401,F403
+from .observer import *  # noqa: F401,F403
 from .octograsp import *  # noqa: F401,F403
 from .shapes import *  # noqa: F401,F403
 from .hull import *  # noqa: F401,F403

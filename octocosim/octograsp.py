@@ -106,6 +106,7 @@ class SweepRecord:
     t_end: float = float("nan")
     ended_by: str = "running"  # 'contact', 'limit' or 'target'
     q_end: float = float("nan")
+    approach: bool = False  # the gentle second approach after a contact stop (sequence.approach_ratio)
 
 
 class ContactDetector:
@@ -184,6 +185,8 @@ class OctograspSequence:
         unwind move the arm can follow (e.g. :func:`octocosim.control.move_time`,
         within its torque budget).  A move takes the longer of this and the
         time the joint speed allows.
+    sweep_speed : array, optional
+        Each joint's sweep speed (rad/s); default ``config.joint_speed`` for all.
     """
 
     n: int
@@ -191,6 +194,7 @@ class OctograspSequence:
     detector: ContactDetector
     sweep_limit: np.ndarray
     move_time: Optional[Callable[[np.ndarray, np.ndarray], float]] = None
+    sweep_speed: Optional[np.ndarray] = None
     detections: list = field(default_factory=list)
     sweeps: list = field(default_factory=list)
     position: int = 0
@@ -201,6 +205,7 @@ class OctograspSequence:
         self.sweep_limit = np.asarray(self.sweep_limit, dtype=float)
         self._base_contact: Optional[float] = None
         self._move: Optional[_Move] = None
+        self._unwind_queue: list[int] = []
         self.q_ref = np.zeros(self.n)
         self._q_meas = np.zeros(self.n)
         self.qd_ref = np.zeros(self.n)
@@ -226,10 +231,10 @@ class OctograspSequence:
         self.q_ref = np.array(q, dtype=float)
         self._start_joint_move("straighten", t, np.zeros(self.n))
 
-    def _start_joint_move(self, kind: str, t: float, target: np.ndarray) -> None:
+    def _start_joint_move(self, kind: str, t: float, target: np.ndarray, speed: float | None = None) -> None:
         span = float(np.max(np.abs(target - self.q_ref))) if self.n else 0.0
         # A minimum-jerk move peaks at 1.875 times its mean speed.
-        duration = max(1.875 * span / self.config.joint_speed, 0.3)
+        duration = max(1.875 * span / (speed or self.config.joint_speed), 0.3)
         if self.move_time is not None:
             duration = max(duration, float(self.move_time(self.q_ref, target)))
         self._move = _Move(kind, t, duration, q_from=self.q_ref.copy(), q_to=target.copy())
@@ -239,7 +244,7 @@ class OctograspSequence:
         self.qdd_ref[:] = 0.0
         self._move = _Move("settle", t, self.config.settle_time, profile=then)
 
-    def _start_sweep(self, t: float, joint: int) -> None:
+    def _start_sweep(self, t: float, joint: int, approach: bool = False) -> None:
         # The sweep starts where the joint really is: contact forces may have nudged a held joint.
         self.q_ref[joint] = self._q_meas[joint]
         limit = self.sweep_limit[joint]
@@ -247,19 +252,27 @@ class OctograspSequence:
             reach = self._base_contact if self._base_contact is not None else limit
             limit = min(limit, reach - self.attempt * self.config.back_amount)
         distance = limit - self.q_ref[joint]
-        duration, profile = smooth_sweep(distance, self.config.joint_speed, self.config.ramp_time)
+        speed = self.config.joint_speed if self.sweep_speed is None else float(self.sweep_speed[joint])
+        if approach:
+            speed *= self.config.approach_ratio
+        duration, profile = smooth_sweep(distance, speed, self.config.ramp_time)
         self._move = _Move("sweep", t, duration, joint=joint, q_from=self.q_ref.copy(), profile=profile,
                            direction=1.0 if distance >= 0 else -1.0)
         self.detector.reset()
-        self.sweeps.append(SweepRecord(self.position, self.attempt, joint + 1, t))
+        self.sweeps.append(SweepRecord(self.position, self.attempt, joint + 1, t, approach=approach))
         self.event = "sweep_started"
 
     # -- the step -------------------------------------------------------------
-    def step(self, t: float, q: np.ndarray, q_model: np.ndarray | None = None):
+    def step(self, t: float, q: np.ndarray, q_model: np.ndarray | None = None,
+             errors: np.ndarray | None = None):
         """References at time `t` given the measured joint angles `q`.
 
         `q_model` is the reference model's prediction of the angles at `t`
-        (default: the previous reference, i.e. perfect tracking assumed).
+        (default: the previous reference, i.e. perfect tracking assumed); the
+        detector's errors are ``q_model - q``.  A caller with another
+        detection signal passes `errors` instead, one per joint, positive
+        where a joint is held back from its free motion in the positive
+        direction (e.g. minus the estimated external torque).
 
         Returns ``(q_ref, qd_ref, qdd_ref)``.  Sets :attr:`event` to
         ``'sweep_started'`` when a joint begins to sweep (the reference model
@@ -276,13 +289,18 @@ class OctograspSequence:
         if m.kind in ("straighten", "unwind"):
             self.q_ref, self.qd_ref, self.qdd_ref = min_jerk(m.q_from, m.q_to, m.duration, tl)
             if tl >= m.duration:
-                self._start_settle(t, "sweep0" if m.kind == "straighten" else "next_attempt")
+                if m.kind == "unwind" and self._unwind_queue:
+                    self._start_unwind_joint(t)
+                else:
+                    self._start_settle(t, "sweep0" if m.kind == "straighten" else "next_attempt")
         elif m.kind == "settle":
             if tl >= m.duration:
                 self._after_settle(t, m.profile)
         elif m.kind == "sweep":
             j = m.joint
-            errors = (self.q_ref if q_model is None else q_model) - q
+            if errors is None:
+                errors = (self.q_ref if q_model is None else q_model) - q
+            errors = np.array(errors, dtype=float)
             errors[j] *= m.direction
             p, v, a = m.profile(tl)
             self.q_ref[j] = m.q_from[j] + p
@@ -306,14 +324,39 @@ class OctograspSequence:
         rec.t_end = t
         rec.q_end = float(q_end)
         j = self._move.joint
-        self._start_settle(t, f"sweep{j + 1}" if j + 1 < self.n else "record")
+        if rec.ended_by == "contact" and not rec.approach and getattr(self.config, "approach_ratio", None):
+            self._start_settle(t, f"approach{j}")
+        else:
+            self._start_settle(t, f"sweep{j + 1}" if j + 1 < self.n else "record")
+
+    def _start_unwind_joint(self, t: float) -> None:
+        target = self.q_ref.copy()
+        if self._unwind_queue:
+            target[self._unwind_queue.pop(0)] = 0.0
+        self._start_joint_move("unwind", t, target, getattr(self.config, "unwind_speed", None))
 
     def _after_settle(self, t: float, then: str) -> None:
-        if then.startswith("sweep"):
-            self._start_sweep(t, int(then[5:]))
+        if then.startswith(("sweep", "approach")):
+            approach = then.startswith("approach")
+            j = int(then[8:] if approach else then[5:])
+            if getattr(self.config, "hold", "reference") == "measured" and self.sweeps \
+                    and self.sweeps[-1].ended_by == "contact":
+                # Stopping takes a few steps, in which the links push into the object; the held
+                # joints' springs would go on pressing it (and a free object creeps away under a
+                # steady push).  Holding them where they settled leaves the contact unloaded.
+                self.q_ref[:j] = self._q_meas[:j]
+            # A joint stopped by contact sweeps once more, slowly: the first touch, at full
+            # speed, bounces the arm (and a free object) apart; the second leaves the link on it.
+            self._start_sweep(t, j, approach)
         elif then == "record":
             self.event = "attempt_done"
-            self._start_joint_move("unwind", t, np.zeros(self.n))
+            if getattr(self.config, "unwind", "together") == "reverse":
+                # Each joint's sweep, undone from the tip back: every move retraces one that met
+                # nothing but the object it stopped at, so no link drags or hooks the object.
+                self._unwind_queue = [j for j in range(self.n - 1, -1, -1) if abs(self.q_ref[j]) > 1e-9]
+                self._start_unwind_joint(t)
+            else:
+                self._start_joint_move("unwind", t, np.zeros(self.n), getattr(self.config, "unwind_speed", None))
         elif then == "next_attempt":
             self.attempt += 1
             if self.attempt >= self.config.attempts_per_position:

@@ -63,9 +63,10 @@ def write_results(run, out: Path) -> dict:
                                       "true_contact_links"] + [f"q{i + 1}" for i in range(n)], rows)
     judged = iter(scores.pop("sweeps"))
     _write_csv(out / "sweeps.csv", ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end",
-                                    "first_true_touch", "first_loaded", "verdict"],
+                                    "first_true_touch", "first_loaded", "verdict", "approach"],
                [[s.position + 1, s.attempt + 1, s.joint, s.t_start, s.t_end, s.ended_by, s.q_end,
-                 *(next(judged).values() if s.ended_by != "running" else ("", "", "running"))] for s in sweeps])
+                 *(next(judged).values() if s.ended_by != "running" else ("", "", "running")), int(s.approach)]
+                for s in sweeps])
     write_json_atomic(out / "attempts.json", {"base_poses": [list(b) for b in run.base_poses],
                                                "true_base_poses": [list(b) for b in run.true_base_poses],
                                                "object_initial_pose": list(run.scenario.object_pose),
@@ -74,7 +75,9 @@ def write_results(run, out: Path) -> dict:
     header = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
               + [f"tau{i + 1}" for i in range(n)] + [f"tau_cmd{i + 1}" for i in range(n)]
               + [f"q_ref{i + 1}" for i in range(n)] + ["object_x", "object_y", "object_heading"]
-              + [f"contact{i + 1}" for i in range(n)] + [f"q_model{i + 1}" for i in range(n)])
+              + [f"contact{i + 1}" for i in range(n)]
+              + [f"{'q_model' if run.scenario.detection.method == 'reference_model' else 'tau_ext'}{i + 1}"
+                 for i in range(n)])
     _write_csv(out / "trajectory.csv", header, (r.tolist() for r in run.rows))
 
     recs = [r for r in run.reconstructions if "polygon" in r]
@@ -113,8 +116,10 @@ def write_results(run, out: Path) -> dict:
         "object_displacement_first_position_m": disp_first,
         "object_final_pose": list(run.final_object_pose),
         "detection": scores,
-        "thresholds_rad": None if run.thresholds is None else [float(v) for v in run.thresholds],
-        "free_motion_error_rad": [float(v) for v in getattr(run, "free_motion_error", [])],
+        "detection_method": run.scenario.detection.method,
+        "threshold_unit": run.scenario.detection.unit,
+        "thresholds": None if run.thresholds is None else [float(v) for v in run.thresholds],
+        "free_motion_error": [float(v) for v in getattr(run, "free_motion_error", [])],
         "simulated_time_s": run.sim_time,
         "wall_time_s": run.wall_time,
         "real_time_factor": run.sim_time / run.wall_time if run.wall_time > 0 else None,

@@ -38,8 +38,7 @@ def rotate_pose_about(pose, centre, angle: float) -> tuple[float, float, float]:
     return (centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy, pose[2] + angle)
 
 
-def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None,
-                positions: list[int] | None = None):
+def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None):
     """Inverse convex hull of discretised end configurations.
 
     Parameters
@@ -54,8 +53,6 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
         its counter-clockwise side, the side an Octograsp meets the object
         with (every joint sweeps counter-clockwise); without this the model
         would be inflated by the radius all round.
-    positions : list of int, optional
-        The base position of each configuration, for the origin below.
 
     Returns
     -------
@@ -68,10 +65,13 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
     the mean of all link points is dragged towards the base by the part of
     the arm that reaches out to the object.  Here the origin is where the
     arm's curls agree: each end configuration, closed from tip back to base,
-    encloses a region; the regions of one base position are intersected
-    (skipping any that would empty it), and the origin is the mean of the
-    positions' centroids.  If no configuration encloses anything, the mean
-    of the points is used.
+    encloses a region that holds the object; the regions of all attempts are
+    intersected (skipping any that would empty it) and the origin is the
+    centroid of what is left.  A long arm's region also holds the sliver
+    between the arm and the closing line back to its base, so only the
+    intersection over base positions pins the object down: the centroid of
+    one such region can lie outside the object.  If no configuration
+    encloses anything, the mean of the points is used.
 
     Examples
     --------
@@ -93,23 +93,16 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
         left = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
         segments = segments + (r[:, None] * left)[:, None, :]
     points = discretise_links(segments, points_per_link)
-    positions = list(positions) if positions is not None else [0] * len(configurations)
-    centres = []
-    for pos in dict.fromkeys(positions):
-        common = None
-        for c, p in zip(configurations, positions):
-            if p != pos:
-                continue
-            region = Polygon(np.vstack([c, c[:1]])).buffer(0)
-            if region.area <= 0:
-                continue
-            if common is None:
-                common = region
-            elif common.intersection(region).area > 0:
-                common = common.intersection(region)
-        if common is not None:
-            centres.append([common.centroid.x, common.centroid.y])
-    origin = np.mean(centres, axis=0) if centres else None
+    common = None
+    for c in configurations:
+        region = Polygon(np.vstack([c, c[:1]])).buffer(0)
+        if region.area <= 0:
+            continue
+        if common is None:
+            common = region
+        elif common.intersection(region).area > 0:
+            common = common.intersection(region)
+    origin = None if common is None else np.array([common.centroid.x, common.centroid.y])
     return inverse_convex_hull(points, a_exp=a_exp, origin=origin)
 
 
@@ -202,19 +195,28 @@ class Run:
 
     # -- controller and detector ------------------------------------------------
     def _controller(self):
-        """The arm's controller and the detector's reference model (same law, same gains)."""
-        from .control import JointImpedanceController, ReferenceModel, impedance_gains
+        """The arm's controller and the detector's signal (:class:`_Signal`, same law, same gains)."""
+        from .control import JointImpedanceController, impedance_gains
 
         c = self.scenario.controller
         gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd,
                                 c.damping_inertia)
         return (JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward),
-                ReferenceModel(self.arm, gains, self.h, feed_forward=c.feed_forward))
+                _Signal(self.arm, gains, self.h, c.feed_forward, self.scenario.detection))
 
     def _move_time(self, q_from, q_to) -> float:
         from .control import move_time
 
         return move_time(self.arm, q_from, q_to, self.scenario.sequence.torque_budget)
+
+    def _sweep_speeds(self) -> np.ndarray:
+        """Each joint's sweep speed: joint_speed, or less where the tip would pass tip_speed."""
+        seq = self.scenario.sequence
+        speed = np.full(self.n, seq.joint_speed)
+        if seq.tip_speed is not None:
+            lever = np.cumsum(arm_parameter(self.arm, "length")[::-1])[::-1]  # joint to tip, straight arm
+            speed = np.minimum(speed, seq.tip_speed / lever)
+        return speed
 
     def _sweep_limits(self) -> np.ndarray:
         limit = arm_parameter(self.arm, "q_max") - 0.05
@@ -240,27 +242,28 @@ class Run:
         far = tuple(self.scenario.object_pose)
         sim = self._make_simulation((0.0, 0.0, 0.0), np.zeros(self.n), (far[0] + 100.0, far[1], far[2]))
         try:
-            ctrl, model = self._controller()
+            ctrl, signal = self._controller()
             cfg = self.scenario.sequence.model_copy(update={"attempts_per_position": 1})
             # One sweep per joint over at most 1 rad shows the free-motion error without a full attempt's cost.
             seq = OctograspSequence(self.n, cfg, ContactDetector(np.full(self.n, np.inf)),
-                                    np.minimum(self._sweep_limits(), 1.0), self._move_time)
+                                    np.minimum(self._sweep_limits(), 1.0), self._move_time, self._sweep_speeds())
             seq.start_position(0.0, np.zeros(self.n), 0)
             worst = np.zeros(self.n)
             n = self.n
-            q_model = None
+            out = sim.arm_outputs
+            signal.reset(out[:n], out[n:2 * n], out[2 * n:3 * n])
             while seq.phase != "done" and sim.t < 600.0:
                 out = sim.arm_outputs
                 q, qd, tau = out[:n], out[n:2 * n], out[2 * n:3 * n]
-                q_ref, qd_ref, qdd_ref = seq.step(sim.t, q, q_model)
+                errors = signal.measure(q, qd, tau)
+                q_ref, qd_ref, qdd_ref = seq.step(sim.t, q, errors=errors)
                 if seq.event == "sweep_started":
-                    model.sync(q, qd, tau, ctrl.state)
+                    signal.restart(q, qd, tau, ctrl.state)
                 j = seq.moving_joint
-                if j >= 0 and q_model is not None:
-                    worst[j:] = np.maximum(worst[j:], np.abs(q_model[j:] - q[j:]))
+                if j >= 0 and errors is not None and seq.event != "sweep_started":
+                    worst[j:] = np.maximum(worst[j:], np.abs(errors[j:]))
                 cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
-                # The model is only consulted while a joint sweeps; it restarts at each sweep anyway.
-                q_model = model.step(q_ref, qd_ref, qdd_ref) if seq.phase == "sweep" else None
+                signal.advance(q_ref, qd_ref, qdd_ref, seq.phase == "sweep")
                 sim.step(cmd)
         finally:
             self._free(sim)
@@ -284,11 +287,15 @@ class Run:
         sim = None
         try:
             self.calibrate()
-            self._say(f"detection thresholds (rad): {np.array2string(self.thresholds, precision=4)}")
+            self._say(f"detection thresholds ({sc.detection.unit}): "
+                      f"{np.array2string(self.thresholds, precision=4)}")
             detector = ContactDetector(self.thresholds, sc.detection.hold_steps)
-            self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits(), self._move_time)
-            ctrl, model = self._controller()
-            self._loaded_torque = ctrl.gains.stiffness * self.thresholds
+            self.sequence = seq = OctograspSequence(n, seq_cfg, detector, self._sweep_limits(), self._move_time,
+                                                    self._sweep_speeds())
+            ctrl, signal = self._controller()
+            # Truth for scoring: a contact torque about the moving joint that the detector should see.
+            self._loaded_torque = (ctrl.gains.stiffness * self.thresholds if sc.detection.unit == "rad"
+                                   else self.thresholds)
             self._f_out = self.object_model.index("outputs", "f_contact[1].x")
             base = tuple(sc.base_pose)
             q0 = self._initial_configuration()
@@ -312,16 +319,18 @@ class Run:
                 self.base_poses.append(tuple(float(b) for b in base))
                 self.true_base_poses.append(tuple(float(b) for b in true_base))
                 seq.start_position(sim.t, sim.arm_outputs[:n], position)
-                q_model = None
+                out = sim.arm_outputs
+                signal.reset(out[:n], out[n:2 * n], out[2 * n:3 * n])
                 while seq.phase != "done":
                     t = sim.t
                     if t >= sc.simulation.max_time:
                         raise _Stop(f"simulated time reached simulation.max_time = {sc.simulation.max_time} s")
                     out = sim.arm_outputs
                     q, qd, tau = out[:n], out[n:2 * n], out[2 * n:3 * n]
-                    q_ref, qd_ref, qdd_ref = seq.step(t, q, q_model)
+                    errors = signal.measure(q, qd, tau)
+                    q_ref, qd_ref, qdd_ref = seq.step(t, q, errors=errors)
                     if seq.event == "sweep_started":
-                        model.sync(q, qd, tau, ctrl.state)
+                        signal.restart(q, qd, tau, ctrl.state)
                     elif seq.event == "attempt_done":
                         self._record_attempt(t, position, seq.attempt, base)
                     key = (seq.phase, seq.moving_joint, seq.attempt)
@@ -331,15 +340,15 @@ class Run:
                             self._say(f"t={t:8.3f} s  position {position + 1}/{seq_cfg.positions}  "
                                       f"attempt {seq.attempt + 1}/{seq_cfg.attempts_per_position}  "
                                       f"joint {seq.moving_joint + 1} sweeping")
-                    q_pred = q if q_model is None else q_model.copy()
+                    recorded_signal = signal.recorded(q)
                     cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
-                    q_model = model.step(q_ref, qd_ref, qdd_ref) if seq.phase == "sweep" else None
+                    signal.advance(q_ref, qd_ref, qdd_ref, seq.phase == "sweep")
                     objo = sim.object_outputs
                     self.truth.append(np.concatenate(([t, seq.moving_joint, self._loaded(seq.moving_joint, out, objo)],
                                                       objo[flags])))
                     if step % rec_every == 0:
                         self.rows.append(np.concatenate(([t], q, qd, tau, cmd, q_ref, objo[:n_obj_pose],
-                                                         objo[flags], q_pred)))
+                                                         objo[flags], recorded_signal)))
                     sim.step(cmd)
                     step += 1
                 self._say(f"t={sim.t:8.3f} s  position {position + 1} done")
@@ -442,7 +451,7 @@ class Run:
         hull = self.scenario.hull
         try:
             res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
-                              radius=arm_parameter(self.arm, "radius"), positions=[a["position"] for a in self.attempts])
+                              radius=arm_parameter(self.arm, "radius"))
         except OctocosimError as e:
             self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
             return
@@ -454,6 +463,66 @@ class Run:
             "area_error_final": area_error(res.polygon, final)})
         self._say(f"t={t:8.3f} s  attempt {len(self.attempts)} recorded: area error "
                   f"{self.reconstructions[-1]['area_error_initial']:.1f} % (initial pose)")
+
+
+class _Signal:
+    """What the contact detector reads each period, for either detection method.
+
+    ``reference_model``: the reference model's predicted angles minus the
+    measured ones (rad); the model restarts from the measured state at each
+    sweep.  ``momentum_observer``: minus the change of the estimated external
+    joint torques since the sweep began (N.m), so contacts that were already
+    pressing when the sweep started do not count again.  Both are positive
+    where a joint is held back in its positive direction.
+    """
+
+    def __init__(self, arm, gains, dt: float, feed_forward: bool, detection):
+        self.method = detection.method
+        self._errors = None
+        if self.method == "reference_model":
+            from .control import ReferenceModel
+
+            self.model = ReferenceModel(arm, gains, dt, feed_forward=feed_forward)
+            self._q_model = None
+        else:
+            from .observer import MomentumObserver
+
+            self.observer = MomentumObserver(arm, dt, detection.observer_gain)
+            self._base = np.zeros(arm.n)
+
+    def reset(self, q, qd, tau) -> None:
+        """The arm was (re)placed, untouched, at the measured state."""
+        if self.method == "reference_model":
+            self._q_model = None
+        else:
+            self.observer.reset(q, qd, tau)
+            self._base = self.observer.r.copy()
+
+    def measure(self, q, qd, tau):
+        """The errors at this period (None while the reference model has no prediction)."""
+        if self.method == "reference_model":
+            self._errors = None if self._q_model is None else self._q_model - q
+        else:
+            self._errors = self._base - self.observer.update(q, qd, tau)
+        return self._errors
+
+    def restart(self, q, qd, tau, controller_state) -> None:
+        """A sweep begins: errors count from here."""
+        if self.method == "reference_model":
+            self.model.sync(q, qd, tau, controller_state)
+        else:
+            self._base = self.observer.r.copy()
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        """After the controller: the reference model predicts the next period, only while a joint sweeps."""
+        if self.method == "reference_model":
+            self._q_model = self.model.step(q_ref, qd_ref, qdd_ref) if sweeping else None
+
+    def recorded(self, q) -> np.ndarray:
+        """The trajectory's detection columns: the model's angles, or the estimated external torques."""
+        if self.method == "reference_model":
+            return q if self._q_model is None else self._q_model.copy()
+        return self.observer.r.copy()
 
 
 class _Stop(Exception):

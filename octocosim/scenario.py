@@ -62,18 +62,30 @@ class SimulationConfig(_Strict):
 
 
 class DetectionConfig(_Strict):
-    """Contact detection by model reference (paper Section 2.1).
+    """Contact detection (paper Section 2.1).
 
-    A contact is declared when a moving joint's error between the reference
-    response and the measured angle exceeds ``threshold``.  With
-    ``threshold: auto`` it is ``margin`` times the largest error seen in a
-    free-motion calibration sweep, plus ``floor``.
+    ``method: reference_model`` (the paper's) compares the measured angles
+    with a free-running reference model of the controlled arm; errors and
+    thresholds are in rad.  ``method: momentum_observer`` estimates the
+    external joint torques from the measured state and the joint torque
+    sensors (:mod:`octocosim.observer`); errors and thresholds are in N.m.
+    Either way a contact is declared when a moving joint's error exceeds
+    ``threshold``.  With ``threshold: auto`` it is ``margin`` times the
+    largest error seen in a free-motion calibration sweep, plus ``floor``.
     """
 
-    threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad, or 'auto'")
+    method: Literal["reference_model", "momentum_observer"] = Field(
+        "reference_model", description="what the errors compare: angles against a free model (rad) or "
+                                       "estimated external joint torques (N.m)")
+    threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad or N.m (see method), or 'auto'")
     margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
-    floor: NonNegativeFloat = Field(0.0001, description="rad added to the auto threshold")
+    floor: NonNegativeFloat = Field(0.0001, description="added to the auto threshold, rad or N.m (see method)")
     hold_steps: PositiveInt = Field(2, description="consecutive steps over threshold before a contact counts")
+    observer_gain: PositiveFloat = Field(100.0, description="momentum observer bandwidth, 1/s")
+
+    @property
+    def unit(self) -> str:
+        return "rad" if self.method == "reference_model" else "N.m"
 
 
 class ControllerConfig(_Strict):
@@ -97,8 +109,25 @@ class SequenceConfig(_Strict):
     attempts_per_position: PositiveInt = Field(4, le=20)
     back_amount: NonNegativeFloat = Field(0.1, description="base-joint restriction per attempt, rad")
     joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
+    tip_speed: Optional[PositiveFloat] = Field(
+        None, description="largest speed of the straight arm's tip in a sweep, m/s: slows the proximal joints, "
+                          "whose sweeps swing the whole arm into the object (default: joint_speed for every joint)")
     ramp_time: PositiveFloat = Field(0.05, description="time to reach joint_speed, s")
     settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
+    approach_ratio: Optional[float] = Field(
+        None, gt=0.0, le=1.0, description="after a contact stop and its settle, the joint sweeps again at this "
+                                          "fraction of its sweep speed to touch the object gently (default: no "
+                                          "second approach)")
+    hold: Literal["reference", "measured"] = Field(
+        "reference", description="after a contact stop and its settle, the held joints keep their references "
+                                 "('reference') or are re-referenced to where they settled ('measured', which "
+                                 "unloads the contact)")
+    unwind: Literal["together", "reverse"] = Field(
+        "together", description="after an attempt, all joints straighten at once ('together') or one at a "
+                                "time from the tip back ('reverse', retracing the sweeps so a wrapped arm does "
+                                "not drag the object)")
+    unwind_speed: Optional[PositiveFloat] = Field(None, le=3.0, description="peak speed of the unwind "
+                                                                          "moves, rad/s (default joint_speed)")
     torque_budget: float = Field(0.5, gt=0.0, le=1.0,
                                  description="fraction of each motor's torque limit a straighten or unwind move "
                                              "may ask for (its duration is stretched to fit)")

@@ -18,20 +18,36 @@
 # Controller and pace (assumptions, with the evidence in tests/test_linear.py and
 # tests/test_control.py): tip stiffness 2 N/m with damping sized for the free joint inertia
 # keeps every discrete closed-loop pole inside the unit circle for the geared arm
-# (armature 1e-3 kg.m2) straight, curled and wrapped; a 1.2 m arm at the 4-link arm's
-# 0.3 rad/s hits the cuboid with three times the momentum, so joints sweep at 0.1 rad/s with
-# 0.3 s ramps (no motor saturates), and straighten/unwind moves are timed to need at most half
-# of each motor's torque (sequence.torque_budget).
+# (armature 1e-3 kg.m2) straight, curled and wrapped.  Sweeps run at 0.1 rad/s with 0.3 s
+# ramps, and slower where the straight arm's tip would pass 0.04 m/s (tip_speed: the base
+# joint sweeps at 0.033 rad/s): a 1.2 m arm stopping on contact at 0.1 rad/s at the base
+# carries enough momentum through its 86 N.m/rad base spring to push the 0.3 kg cuboid past
+# its 0.88 N of table friction (2.4 mm per attempt measured).  Straighten/unwind moves need at
+# most half of each motor's torque (sequence.torque_budget).
 #
-# Status: NOT yet reproduced.  The arm is now stable, the calibration is exact (free-motion
-# model error 1e-13 rad) and the base sweep finds the long face (contact 2 ms after first
-# touch, object moved 12 mm).  But once links 16-19 press on the face, every later joint's
-# sweep is stopped within 10-500 ms by a false contact: the reference model's free distal
-# joints drift from the real ones by more than 1e-3 rad while nothing touches them, so the
-# arm never wraps the far corner and the area error stays above 100 %.  Taking the held
-# joints as measured every period, or holding them rigid in the model (hybrid dynamics),
-# did not remove it.  With ideal (kinematic) contact the same sequence and reconstruction give
-# 9.8, 7.4, 4.9, 5.0 % after attempts 1-4 (paper: 19.9 -> 9 -> 4 %).
+# Detection (detection.method: momentum_observer, octocosim/observer.py): the paper's model
+# reference runs a free copy of the arm from each sweep's start; on this long chain the copy
+# drifts once links 16-19 press on the face (the held joints' preloaded springs shake the
+# free model's distal joints), and every later sweep stopped on a false contact.  The
+# generalised-momentum observer estimates the external joint torques from the measured state
+# and torque sensors; a contact on link k loads joints 1..k only, so the joints beyond every
+# contact read zero.  After each contact stop the held joints are re-referenced where they
+# settled (sequence.hold: measured) so they do not go on pressing the free cuboid, which
+# creeps under any steady push on regularised friction; after an attempt the arm unwinds
+# joint by joint from the tip (sequence.unwind: reverse) instead of all at once, which
+# hooked the wrapped tip behind the cuboid and turned it by up to 0.37 rad.
+#
+# Base positions: the paper says "rotated by pi/4 from each other" without a sense.  They are
+# rotated clockwise (position_angle: -pi/4), against the counter-clockwise wrapping, so the
+# face the tip reached last (the worst covered: the last links stand off it) is the one the
+# next base sweep lays links flat on.  Counter-clockwise leaves that face last every time:
+# 13.2, 11.6, 11.1, 11.1, 10.6, 10.5 % instead of the figures below.
+#
+# Status (FMI 2 co-simulation, 784 s simulated in 255 s): area error after attempts 1-6
+# 13.2, 11.6, 9.9, 9.3, 5.4, 5.5 % (paper: 19.9 % after position 1, 9 % at the third attempt,
+# 4 % at the end), object displaced at most 1.4 mm.  What is left over-covers the faces by
+# about 1.4 mm on average: between the links that touch, the wrapped links stand a few
+# millimetres off the faces.
 name: cuboid_30link
 description: Paper Section 6.1 simulation - 30-link arm, cuboid, 3 positions (pi/4 apart) x 2 attempts, back amount 0.7 rad
 arm: ../models/arm_30link.yaml
@@ -42,18 +58,25 @@ simulation:
   mode: gauss-seidel
   fmi_version: 2
   step: 0.001
+  max_time: 1200.0
 controller:
   tip_stiffness: 2.0
   damping_inertia: free
+detection:
+  method: momentum_observer
 sequence:
   ramp_time: 0.3
   positions: 3
-  position_angle: 0.7853981633974483
+  position_angle: -0.7853981633974483
   attempts_per_position: 2
   back_amount: 0.7
   joint_speed: 0.1
+  tip_speed: 0.04
   initial_amplitude: 0.1
   seed: 1
+  hold: measured
+  unwind: reverse
+  unwind_speed: 0.3
 hull:
   a_exp: 0.05
   points_per_link: 100

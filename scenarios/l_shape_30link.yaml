@@ -7,8 +7,9 @@
 # 0.00125 / 0.0075 = 16.7 %, however many attempts are made.  (The inverse convex hull itself
 # would follow a notch it had points in: it is the contacts that are missing.)
 #
-# Sequence as scenarios/cuboid_30link.yaml: three base positions pi/4 apart about the object's
-# estimate, two attempts each, back amount 0.7 rad.
+# Controller, detection and sequence as scenarios/cuboid_30link.yaml (see its header for why):
+# three base positions pi/4 apart (clockwise) about the object's estimate, two attempts each,
+# back amount 0.7 rad, momentum-observer detection.
 # Geometry (an assumption): the L's 0.1 m bottom edge lies along the ray at 0.35 rad from the
 # base, from 0.60 m to 0.70 m out, 5 mm beyond the links' 0.01 m capsule radius, on the arm's
 # counter-clockwise side; the notch faces away from the base, so the wrapping links meet it.
@@ -22,14 +23,25 @@ simulation:
   mode: gauss-seidel
   fmi_version: 2
   step: 0.001
+  max_time: 1200.0
+controller:
+  tip_stiffness: 2.0
+  damping_inertia: free
+detection:
+  method: momentum_observer
 sequence:
+  ramp_time: 0.3
   positions: 3
-  position_angle: 0.7853981633974483
+  position_angle: -0.7853981633974483
   attempts_per_position: 2
   back_amount: 0.7
-  joint_speed: 0.3
+  joint_speed: 0.1
+  tip_speed: 0.04
   initial_amplitude: 0.1
   seed: 1
+  hold: measured
+  unwind: reverse
+  unwind_speed: 0.3
 hull:
   a_exp: 0.05
   points_per_link: 100

@@ -259,3 +259,26 @@ def test_auto_result_is_one_of_candidates():
     assert res.a_exp == 0.1
     direct = inverse_convex_hull(pts, 0.1)
     assert res.indices.tolist() == direct.indices.tolist()
+
+
+# ---------------------------------------------------------------- the origin from end configurations
+
+def test_reconstruction_origin_from_two_long_arms_lies_inside_the_object():
+    """A long arm's end configuration, closed back to its base, also encloses the sliver between
+    the arm and that closing line, so its centroid can fall outside the object (here by 0.45);
+    with a second base position, the intersection pins the origin inside and the model is right."""
+    from shapely import box
+
+    from octocosim.runner import reconstruct
+
+    square = box(-1.0, -1.0, 1.0, 1.0)
+    # links of radius 0.1 lying on the faces of the 2 x 2 square, counter-clockwise, from far bases
+    a = np.array([[-10, -1.1], [-6, -1.1], [-2, -1.1], [1.1, -1.1], [1.1, 1.1], [-1.1, 1.1], [-1.1, -0.5]])
+    b = np.array([[1.1, -10], [1.1, -6], [1.1, -2], [1.1, 1.1], [-1.1, 1.1], [-1.1, -1.1], [0.5, -1.1]])
+    for c in (a, b):
+        assert not square.contains(Polygon(np.vstack([c, c[:1]])).centroid)
+    alone = reconstruct([a], 100, 0.05, radius=[0.1])
+    assert not square.contains(Point(alone.origin))
+    res = reconstruct([a, b], 100, 0.05, radius=[0.1])
+    assert square.contains(Point(res.origin))
+    assert area_error(res.polygon, square) < 1.0

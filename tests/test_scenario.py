@@ -55,6 +55,9 @@ FAULTS = [
     ({"arm": "no_such_arm.yaml"}, ["arm file", "no_such_arm.yaml", "not found"]),
     ({"hull__a_exp": 0}, ["hull.a_exp"]),
     ({"detection__margin": 0.5}, ["detection.margin", "0.5", "greater than or equal to 1"]),
+    ({"detection__method": "vision"}, ["detection.method", "'vision'", "momentum_observer"]),
+    ({"sequence__unwind": "spiral"}, ["sequence.unwind", "'spiral'", "reverse"]),
+    ({"sequence__tip_speed": -0.1}, ["sequence.tip_speed", "-0.1", "greater than 0"]),
 ]
 
 

@@ -1,0 +1,98 @@
+"""The Octograsp state machine on its own (octocosim.octograsp), driven by a scripted arm.
+
+The arm here tracks its reference perfectly, except where a test makes it settle elsewhere; a contact
+is a detection error over threshold on the sweeping joint at a chosen angle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octocosim.octograsp import ContactDetector, OctograspSequence
+from octocosim.scenario import SequenceConfig
+
+DT = 0.001
+
+
+def _run(config, n=3, contact_at=None, settle_offset=0.0, sweep_speed=None, until="attempt_done", t_max=200.0):
+    """Step the sequence until `until`; joint j meets the object at ``contact_at[j]`` (rad).
+
+    While a joint settles after a contact stop, the scripted arm sits `settle_offset` rad short of
+    its reference on every held joint (as a pressed contact would leave it).  Returns the sequence
+    and the trace of (t, phase, moving joint, q_ref).
+    """
+    seq = OctograspSequence(n, config, ContactDetector(np.full(n, 0.01), hold_steps=1), np.full(n, 2.0),
+                            sweep_speed=sweep_speed)
+    seq.start_position(0.0, np.zeros(n), 0)
+    q = np.zeros(n)
+    trace = []
+    t = 0.0
+    while t < t_max:
+        j = seq.moving_joint
+        errors = np.zeros(n)
+        if j >= 0 and contact_at is not None and q[j] >= contact_at[j]:
+            errors[j] = 1.0
+        q_ref, _, _ = seq.step(t, q.copy(), errors=errors)
+        trace.append((t, seq.phase, seq.moving_joint, q_ref.copy()))
+        if seq.event == until:
+            break
+        q = q_ref.copy()
+        if seq.phase == "settle" and seq.sweeps and seq.sweeps[-1].ended_by == "contact":
+            held = seq.sweeps[-1].joint  # 1-based: joints 0..held-1 are held
+            q[:held] -= settle_offset
+        t += DT
+    return seq, trace
+
+
+def _config(**changes):
+    return SequenceConfig(**{"joint_speed": 0.5, "ramp_time": 0.05, "settle_time": 0.1, **changes})
+
+
+@pytest.mark.parametrize("hold, shift", [("reference", 0.0), ("measured", -0.004)])
+def test_hold_measured_re_references_the_held_joints_where_they_settled(hold, shift):
+    contact = np.array([0.3, 0.2, 0.4])
+    seq, trace = _run(_config(hold=hold), contact_at=contact, settle_offset=0.004)
+    stop = [s.q_end for s in seq.sweeps]
+    # While joint 3 sweeps, joints 1 and 2 hold where they stopped ('reference'), or where they
+    # settled: 4 mrad short after each of the two settles joint 1 went through, one for joint 2.
+    during = [qr for _, phase, j, qr in trace if phase == "sweep" and j == 2]
+    assert during
+    assert during[-1][0] == pytest.approx(stop[0] + 2 * shift, abs=1e-12)
+    assert during[-1][1] == pytest.approx(stop[1] + shift, abs=1e-12)
+    assert [s.ended_by for s in seq.sweeps] == ["contact"] * 3
+
+
+def test_reverse_unwind_undoes_the_sweeps_from_the_tip_back():
+    contact = np.array([0.3, 0.2, 0.4])
+    seq, trace = _run(_config(unwind="reverse", attempts_per_position=1), contact_at=contact, until="position_done",
+                      t_max=60.0)
+    q_end = np.array([s.q_end for s in seq.sweeps[:3]])
+    unwinding = [qr for _, phase, _, qr in trace if phase == "unwind"]
+    assert unwinding
+    # the order in which each joint first leaves its end angle
+    first_move = [next(k for k, qr in enumerate(unwinding) if abs(qr[j] - q_end[j]) > 1e-9) for j in range(3)]
+    assert first_move[2] < first_move[1] < first_move[0]
+    # while a joint moves, the others hold still (at their end angle or at zero)
+    for qr in unwinding:
+        moving = [j for j in range(3) if 1e-9 < abs(qr[j]) and abs(qr[j] - q_end[j]) > 1e-9]
+        assert len(moving) <= 1
+    assert np.allclose(unwinding[-1], 0.0, atol=1e-6)
+
+
+def test_together_unwind_moves_every_joint_at_once():
+    contact = np.array([0.3, 0.2, 0.4])
+    seq, trace = _run(_config(attempts_per_position=1), contact_at=contact, until="position_done", t_max=60.0)
+    q_end = np.array([s.q_end for s in seq.sweeps[:3]])
+    unwinding = [qr for _, phase, _, qr in trace if phase == "unwind"]
+    mid = unwinding[len(unwinding) // 2]
+    assert np.all(np.abs(mid - q_end) > 1e-3) and np.all(np.abs(mid) > 1e-3)
+
+
+def test_per_joint_sweep_speed_sets_each_sweep_duration():
+    """A sweep to the 2 rad limit lasts distance / speed + the ramp (smooth_sweep), per joint."""
+    speeds = np.array([0.1, 0.25, 0.5])
+    seq, _ = _run(_config(), sweep_speed=speeds, t_max=60.0)
+    durations = np.array([s.t_end - s.t_start for s in seq.sweeps])
+    assert [s.ended_by for s in seq.sweeps] == ["limit"] * 3
+    np.testing.assert_allclose(durations, 2.0 / speeds + 0.05, atol=2 * DT)
