@@ -96,3 +96,17 @@ def test_per_joint_sweep_speed_sets_each_sweep_duration():
     durations = np.array([s.t_end - s.t_start for s in seq.sweeps])
     assert [s.ended_by for s in seq.sweeps] == ["limit"] * 3
     np.testing.assert_allclose(durations, 2.0 / speeds + 0.05, atol=2 * DT)
+
+
+def test_a_contact_stop_is_followed_by_a_gentle_second_approach_of_the_same_joint():
+    contact = np.array([0.3, 0.2, 0.4])
+    seq, trace = _run(_config(approach_ratio=0.2), contact_at=contact, settle_offset=0.004)
+    assert [(s.joint, s.approach, s.ended_by) for s in seq.sweeps] == \
+        [(j, a, "contact") for j in (1, 2, 3) for a in (False, True)]
+    # the second approach of joint 1 starts where it settled and runs at a fifth of the speed
+    first, second = seq.sweeps[0], seq.sweeps[1]
+    assert second.t_start > first.t_end
+    q_second = np.array([qr[0] for t, phase, j, qr in trace if phase == "sweep" and j == 0 and t >= second.t_start])
+    assert q_second[0] == pytest.approx(first.q_end - 0.004, abs=1e-9)
+    # past its ramp, the reference advances at 0.2 x 0.5 rad/s
+    assert np.max(np.diff(q_second) / DT) == pytest.approx(0.1, rel=1e-6)
