@@ -339,12 +339,13 @@ class OctograspSequence:
         if then.startswith(("sweep", "approach")):
             approach = then.startswith("approach")
             j = int(then[8:] if approach else then[5:])
-            if getattr(self.config, "hold", "reference") == "measured" and self.sweeps \
-                    and self.sweeps[-1].ended_by == "contact":
+            keep = getattr(self.config, "hold_preload", 1.0)
+            if keep < 1.0 and self.sweeps and self.sweeps[-1].ended_by == "contact":
                 # Stopping takes a few steps, in which the links push into the object; the held
-                # joints' springs would go on pressing it (and a free object creeps away under a
-                # steady push).  Holding them where they settled leaves the contact unloaded.
-                self.q_ref[:j] = self._q_meas[:j]
+                # joints' springs would go on pressing it, and a free object creeps away under a
+                # steady push.  Re-referencing them where they settled unloads the contact, but
+                # fully unloaded they yield to the next sweep and lift off the face: keep a part.
+                self.q_ref[:j] = self._q_meas[:j] + keep * (self.q_ref[:j] - self._q_meas[:j])
             # A joint stopped by contact sweeps once more, slowly: the first touch, at full
             # speed, bounces the arm (and a free object) apart; the second leaves the link on it.
             self._start_sweep(t, j, approach)

@@ -118,10 +118,10 @@ class SequenceConfig(_Strict):
         None, gt=0.0, le=1.0, description="after a contact stop and its settle, the joint sweeps again at this "
                                           "fraction of its sweep speed to touch the object gently (default: no "
                                           "second approach)")
-    hold: Literal["reference", "measured"] = Field(
-        "reference", description="after a contact stop and its settle, the held joints keep their references "
-                                 "('reference') or are re-referenced to where they settled ('measured', which "
-                                 "unloads the contact)")
+    hold_preload: float = Field(
+        1.0, ge=0.0, le=1.0, description="after a contact stop and its settle, the held joints are re-referenced "
+                                         "keeping this fraction of their spring deflection: 1 keeps the "
+                                         "references (the paper's stop), 0 holds them where they settled")
     unwind: Literal["together", "reverse"] = Field(
         "together", description="after an attempt, all joints straighten at once ('together') or one at a "
                                 "time from the tip back ('reverse', retracing the sweeps so a wrapped arm does "

@@ -31,23 +31,27 @@
 # free model's distal joints), and every later sweep stopped on a false contact.  The
 # generalised-momentum observer estimates the external joint torques from the measured state
 # and torque sensors; a contact on link k loads joints 1..k only, so the joints beyond every
-# contact read zero.  After each contact stop the held joints are re-referenced where they
-# settled (sequence.hold: measured) so they do not go on pressing the free cuboid, which
-# creeps under any steady push on regularised friction; after an attempt the arm unwinds
+# contact read zero.  After each contact stop and settle the held joints are re-referenced
+# nearer where they settled, keeping 30 % of their spring deflection (sequence.hold_preload:
+# 0.3).  Kept whole (the paper's stop, 1.0) the springs go on pressing the free cuboid, which
+# creeps under any steady push on regularised friction (9.4 mm); dropped (0.0) the unloaded
+# joints yield to the next sweep and the links lift 2-4 mm off the face.  Measured final
+# errors: 0.0: 5.5 %, 0.2: 4.8 %, 0.3: 4.3 %, 0.5: 4.5 %, 0.7: 5.2 %, 1.0: 10.5 %.  After an
+# attempt the arm unwinds
 # joint by joint from the tip (sequence.unwind: reverse) instead of all at once, which
 # hooked the wrapped tip behind the cuboid and turned it by up to 0.37 rad.
 #
 # Base positions: the paper says "rotated by pi/4 from each other" without a sense.  They are
 # rotated clockwise (position_angle: -pi/4), against the counter-clockwise wrapping, so the
 # face the tip reached last (the worst covered: the last links stand off it) is the one the
-# next base sweep lays links flat on.  Counter-clockwise leaves that face last every time:
-# 13.2, 11.6, 11.1, 11.1, 10.6, 10.5 % instead of the figures below.
+# next base sweep lays links flat on.  Counter-clockwise leaves that face last every time
+# (measured with hold_preload 0: 10.5 % at the end against 5.5 % clockwise).
 #
-# Status (FMI 2 co-simulation, 784 s simulated in 255 s): area error after attempts 1-6
-# 13.2, 11.6, 9.9, 9.3, 5.4, 5.5 % (paper: 19.9 % after position 1, 9 % at the third attempt,
-# 4 % at the end), object displaced at most 1.4 mm.  What is left over-covers the faces by
-# about 1.4 mm on average: between the links that touch, the wrapped links stand a few
-# millimetres off the faces.
+# Status (FMI 2 co-simulation, 785 s simulated in about 260 s): area error after attempts
+# 1-6 12.3, 10.8, 9.0, 8.7, 4.2, 4.3 % (paper: 19.9 % after position 1, 9 % at the third
+# attempt, 4 % at the end), object displaced at most 1.7 mm.  The paper's 4 % is not quite
+# reached: what is left over-covers the faces, where wrapped links stand a millimetre or two
+# off between the ones that touch.
 name: cuboid_30link
 description: Paper Section 6.1 simulation - 30-link arm, cuboid, 3 positions (pi/4 apart) x 2 attempts, back amount 0.7 rad
 arm: ../models/arm_30link.yaml
@@ -74,7 +78,7 @@ sequence:
   tip_speed: 0.04
   initial_amplitude: 0.1
   seed: 1
-  hold: measured
+  hold_preload: 0.3
   unwind: reverse
   unwind_speed: 0.3
 hull:

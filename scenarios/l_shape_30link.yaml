@@ -39,7 +39,7 @@ sequence:
   tip_speed: 0.04
   initial_amplitude: 0.1
   seed: 1
-  hold: measured
+  hold_preload: 0.3
   unwind: reverse
   unwind_speed: 0.3
 hull:

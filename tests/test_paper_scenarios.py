@@ -67,7 +67,7 @@ def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(full
 
 @pytest.fixture(scope="session")
 def cuboid_run(tmp_path_factory):
-    """The whole cuboid_30link scenario on the FMUs (about 4 minutes: 784 s simulated)."""
+    """The whole cuboid_30link scenario on the FMUs (about 4 minutes: 785 s simulated)."""
     out = tmp_path_factory.mktemp("cuboid_30link")
     status = main(["run", str(SCENARIOS / "cuboid_30link.yaml"), "-o", str(out), "-q"])
     return status, json.loads((out / "summary.json").read_text())
@@ -75,14 +75,15 @@ def cuboid_run(tmp_path_factory):
 
 def test_cuboid_30link_error_falls_with_the_second_position_and_ends_near_the_paper(cuboid_run):
     # Paper Section 6.1: 19.9 % after the first position, 9 % at the third attempt (the first
-    # from the second position), 4 % after all six.  Measured here: 13.2, 11.6, 9.9, 9.3, 5.4,
-    # 5.5 %.  The paper's 4 % is not reached (see the scenario's header); this guards what is.
+    # from the second position), 4 % after all six.  Measured here: 12.3, 10.8, 9.0, 8.7, 4.2,
+    # 4.3 %.  The paper's 4 % is not quite reached (see the scenario's header); this guards
+    # what is, with room for the last digits of another platform's floating point.
     status, s = cuboid_run
     assert status == 0 and s["status"] == "completed" and s["attempts"] == 6
     err = s["area_error_after_attempt"]
     assert err[2] < err[1] and err[3] < err[1]  # the second position helps
     assert err[4] < err[3]  # and the third
-    assert err[5] <= 6.0
+    assert err[5] <= 5.0
     # the detector, judged by the object's contact flags, and the object barely disturbed
     assert s["detection"]["precision"] >= 0.95 and s["detection"]["recall"] >= 0.99
     assert s["object_displacement_max_m"] < 0.005

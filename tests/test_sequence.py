@@ -49,13 +49,14 @@ def _config(**changes):
     return SequenceConfig(**{"joint_speed": 0.5, "ramp_time": 0.05, "settle_time": 0.1, **changes})
 
 
-@pytest.mark.parametrize("hold, shift", [("reference", 0.0), ("measured", -0.004)])
-def test_hold_measured_re_references_the_held_joints_where_they_settled(hold, shift):
+@pytest.mark.parametrize("preload, shift", [(1.0, 0.0), (0.0, -0.004), (0.25, -0.003)])
+def test_held_joints_are_re_referenced_keeping_part_of_their_preload(preload, shift):
     contact = np.array([0.3, 0.2, 0.4])
-    seq, trace = _run(_config(hold=hold), contact_at=contact, settle_offset=0.004)
+    seq, trace = _run(_config(hold_preload=preload), contact_at=contact, settle_offset=0.004)
     stop = [s.q_end for s in seq.sweeps]
-    # While joint 3 sweeps, joints 1 and 2 hold where they stopped ('reference'), or where they
-    # settled: 4 mrad short after each of the two settles joint 1 went through, one for joint 2.
+    # While joint 3 sweeps, joints 1 and 2 hold where they stopped (preload 1), or nearer where
+    # they settled, 4 mrad short: by (1 - preload) x 4 mrad after each of the two settles joint 1
+    # went through, after one for joint 2.
     during = [qr for _, phase, j, qr in trace if phase == "sweep" and j == 2]
     assert during
     assert during[-1][0] == pytest.approx(stop[0] + 2 * shift, abs=1e-12)
