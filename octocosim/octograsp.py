@@ -2,16 +2,18 @@
 
 From an initial configuration the arm straightens, then sweeps one joint
 at a time from the base outwards (paper Figure 2b, Figure 1b stages A-D):
-each joint moves towards its limit until the model-reference detector sees
-contact, holds, and the next distal joint moves.  After the tip joint the
+each joint moves towards its limit until the detector (model reference or
+momentum observer, fed by the runner) sees contact, holds, and the next
+distal joint moves.  After the tip joint the
 end configuration is recorded and the arm unwinds.  Attempt ``k`` at a base
 position stops the base joint ``k * back_amount`` short of where the first
 attempt's base joint met the object (the *multiple orientations* method);
 after the attempts at one position the base moves to the next (the
 *multiple positions* method), which the runner carries out.
 
-The sequence sees only what the arm's own sensors give (joint angles and
-rates); it never looks at the object.
+The sequence sees only what the arm's own sensors give (joint angles, and
+the detector's errors built from them and the joint torques); it never
+looks at the object.
 """
 
 from __future__ import annotations
@@ -346,8 +348,8 @@ class OctograspSequence:
                 # steady push.  Re-referencing them where they settled unloads the contact, but
                 # fully unloaded they yield to the next sweep and lift off the face: keep a part.
                 self.q_ref[:j] = self._q_meas[:j] + keep * (self.q_ref[:j] - self._q_meas[:j])
-            # A joint stopped by contact sweeps once more, slowly: the first touch, at full
-            # speed, bounces the arm (and a free object) apart; the second leaves the link on it.
+            # With approach_ratio, a joint stopped by contact sweeps once more, slowly, to touch
+            # again without the momentum that made the first touch bounce the arm off.
             self._start_sweep(t, j, approach)
         elif then == "record":
             self.event = "attempt_done"
