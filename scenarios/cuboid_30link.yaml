@@ -47,7 +47,7 @@
 # next base sweep lays links flat on.  Counter-clockwise leaves that face last every time
 # (measured with hold_preload 0: 10.5 % at the end against 5.5 % clockwise).
 #
-# Status (FMI 2 co-simulation, 785 s simulated in about 260 s): area error after attempts
+# Status (FMI 2 co-simulation, 785 s simulated in 260-300 s): area error after attempts
 # 1-6 12.3, 10.8, 9.0, 8.7, 4.2, 4.3 % (paper: 19.9 % after position 1, 9 % at the third
 # attempt, 4 % at the end), object displaced at most 1.7 mm.  The paper's 4 % is not quite
 # reached: what is left over-covers the faces, where wrapped links stand a millimetre or two
