@@ -28,6 +28,8 @@ import numpy as np
 __all__ = [
     "tip_to_joint_stiffness",
     "joint_to_tip_stiffness",
+    "joint_levers",
+    "free_joint_inertia",
     "ImpedanceGains",
     "impedance_gains",
     "controller_function",
@@ -74,6 +76,23 @@ class ImpedanceGains:
     torque_limit: np.ndarray  # N.m
 
 
+def joint_levers(arm) -> np.ndarray:
+    """Distance from each joint to the tip of the straight arm, m.
+
+    Examples
+    --------
+    >>> from octocosim.arm import example_arm
+    >>> joint_levers(example_arm(3)).round(3).tolist()
+    [0.3, 0.2, 0.1]
+    """
+    return np.cumsum(arm_parameter(arm, "length")[::-1])[::-1]
+
+
+def free_joint_inertia(arm) -> np.ndarray:
+    """``1 / (M^-1)_jj`` of the straight arm: the inertia each joint moves with the others free, kg.m2."""
+    return 1.0 / np.diag(np.linalg.inv(arm.mass_matrix(np.zeros(arm.n))))
+
+
 def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0,
                     torque_kp: float = 10.0, torque_ki: float = 1000.0, torque_kd: float = 0.0,
                     damping_inertia: str = "held") -> ImpedanceGains:
@@ -101,15 +120,11 @@ def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0
         far outside the unit circle); short heavy arms are better damped
         with ``'held'``.
     """
-    n = arm.n
-    lengths = arm_parameter(arm, "length")
-    lever = np.cumsum(lengths[::-1])[::-1]  # joint j to tip
-    K = n * tip_to_joint_stiffness(tip_stiffness, lever)
-    M = arm.mass_matrix(np.zeros(n))
+    K = arm.n * tip_to_joint_stiffness(tip_stiffness, joint_levers(arm))
     if damping_inertia == "held":
-        inertia = np.diag(M).copy()
+        inertia = np.diag(arm.mass_matrix(np.zeros(arm.n))).copy()
     elif damping_inertia == "free":
-        inertia = 1.0 / np.diag(np.linalg.inv(M))
+        inertia = free_joint_inertia(arm)
     else:
         raise ValueError(f"damping_inertia={damping_inertia!r}: expected 'held' or 'free'")
     B = 2.0 * damping_ratio * np.sqrt(K * inertia)
@@ -294,8 +309,7 @@ def reference_substeps(arm, dt: float) -> int:
     n = arm.n
     cv = float(arm.p[arm_parameter_names(n).index("coulomb_velocity")])
     slope = arm_parameter(arm, "viscous") + arm_parameter(arm, "coulomb") / cv
-    free = 1.0 / np.diag(np.linalg.inv(arm.mass_matrix(np.zeros(n))))
-    return max(8, int(np.ceil(dt * float(np.max(slope / free)))))
+    return max(8, int(np.ceil(dt * float(np.max(slope / free_joint_inertia(arm))))))
 
 
 class ReferenceModel:

@@ -300,9 +300,8 @@ class OctograspSequence:
                 self._after_settle(t, m.profile)
         elif m.kind == "sweep":
             j = m.joint
-            if errors is None:
-                errors = (self.q_ref if q_model is None else q_model) - q
-            errors = np.array(errors, dtype=float)
+            errors = ((self.q_ref if q_model is None else q_model) - q if errors is None
+                      else np.array(errors, dtype=float))  # a copy: the moving joint's entry is signed below
             errors[j] *= m.direction
             p, v, a = m.profile(tl)
             self.q_ref[j] = m.q_from[j] + p
@@ -326,7 +325,7 @@ class OctograspSequence:
         rec.t_end = t
         rec.q_end = float(q_end)
         j = self._move.joint
-        if rec.ended_by == "contact" and not rec.approach and getattr(self.config, "approach_ratio", None):
+        if rec.ended_by == "contact" and not rec.approach and self.config.approach_ratio:
             self._start_settle(t, f"approach{j}")
         else:
             self._start_settle(t, f"sweep{j + 1}" if j + 1 < self.n else "record")
@@ -335,13 +334,13 @@ class OctograspSequence:
         target = self.q_ref.copy()
         if self._unwind_queue:
             target[self._unwind_queue.pop(0)] = 0.0
-        self._start_joint_move("unwind", t, target, getattr(self.config, "unwind_speed", None))
+        self._start_joint_move("unwind", t, target, self.config.unwind_speed)
 
     def _after_settle(self, t: float, then: str) -> None:
         if then.startswith(("sweep", "approach")):
             approach = then.startswith("approach")
             j = int(then[8:] if approach else then[5:])
-            keep = getattr(self.config, "hold_preload", 1.0)
+            keep = self.config.hold_preload
             if keep < 1.0 and self.sweeps and self.sweeps[-1].ended_by == "contact":
                 # Stopping takes a few steps, in which the links push into the object; the held
                 # joints' springs would go on pressing it, and a free object creeps away under a
@@ -353,13 +352,13 @@ class OctograspSequence:
             self._start_sweep(t, j, approach)
         elif then == "record":
             self.event = "attempt_done"
-            if getattr(self.config, "unwind", "together") == "reverse":
+            if self.config.unwind == "reverse":
                 # Each joint's sweep, undone from the tip back: every move retraces one that met
                 # nothing but the object it stopped at, so no link drags or hooks the object.
                 self._unwind_queue = [j for j in range(self.n - 1, -1, -1) if abs(self.q_ref[j]) > 1e-9]
                 self._start_unwind_joint(t)
             else:
-                self._start_joint_move("unwind", t, np.zeros(self.n), getattr(self.config, "unwind_speed", None))
+                self._start_joint_move("unwind", t, np.zeros(self.n), self.config.unwind_speed)
         elif then == "next_attempt":
             self.attempt += 1
             if self.attempt >= self.config.attempts_per_position:

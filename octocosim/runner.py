@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .control import arm_parameter
+from .control import arm_parameter, joint_levers
 from .errors import OctocosimError
 
 __all__ = ["run_scenario", "Run", "reconstruct", "rotate_pose_about"]
@@ -195,14 +195,17 @@ class Run:
 
     # -- controller and detector ------------------------------------------------
     def _controller(self):
-        """The arm's controller and the detector's signal (:class:`_Signal`, same law, same gains)."""
+        """The arm's controller and the detector's signal (:class:`_ModelSignal`, same law and gains,
+        or :class:`_ObserverSignal`), as ``detection.method`` says."""
         from .control import JointImpedanceController, impedance_gains
 
         c = self.scenario.controller
         gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd,
                                 c.damping_inertia)
-        return (JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward),
-                _Signal(self.arm, gains, self.h, c.feed_forward, self.scenario.detection))
+        d = self.scenario.detection
+        signal = (_ModelSignal(self.arm, gains, self.h, c.feed_forward) if d.method == "reference_model"
+                  else _ObserverSignal(self.arm, self.h, d.observer_gain))
+        return JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward), signal
 
     def _move_time(self, q_from, q_to) -> float:
         from .control import move_time
@@ -214,8 +217,7 @@ class Run:
         seq = self.scenario.sequence
         speed = np.full(self.n, seq.joint_speed)
         if seq.tip_speed is not None:
-            lever = np.cumsum(arm_parameter(self.arm, "length")[::-1])[::-1]  # joint to tip, straight arm
-            speed = np.minimum(speed, seq.tip_speed / lever)
+            speed = np.minimum(speed, seq.tip_speed / joint_levers(self.arm))
         return speed
 
     def _sweep_limits(self) -> np.ndarray:
@@ -340,13 +342,15 @@ class Run:
                             self._say(f"t={t:8.3f} s  position {position + 1}/{seq_cfg.positions}  "
                                       f"attempt {seq.attempt + 1}/{seq_cfg.attempts_per_position}  "
                                       f"joint {seq.moving_joint + 1} sweeping")
-                    recorded_signal = signal.recorded(q)
+                    record = step % rec_every == 0
+                    if record:  # before advance: the model's prediction for this period
+                        recorded_signal = signal.recorded(q)
                     cmd = ctrl(q, qd, tau, q_ref, qd_ref, qdd_ref)
                     signal.advance(q_ref, qd_ref, qdd_ref, seq.phase == "sweep")
                     objo = sim.object_outputs
                     self.truth.append(np.concatenate(([t, seq.moving_joint, self._loaded(seq.moving_joint, out, objo)],
                                                       objo[flags])))
-                    if step % rec_every == 0:
+                    if record:
                         self.rows.append(np.concatenate(([t], q, qd, tau, cmd, q_ref, objo[:n_obj_pose],
                                                          objo[flags], recorded_signal)))
                     sim.step(cmd)
@@ -465,63 +469,66 @@ class Run:
                   f"{self.reconstructions[-1]['area_error_initial']:.1f} % (initial pose)")
 
 
-class _Signal:
-    """What the contact detector reads each period, for either detection method.
+class _ModelSignal:
+    """The detector's errors by model reference: predicted minus measured angles (rad).
 
-    ``reference_model``: the reference model's predicted angles minus the
-    measured ones (rad); the model restarts from the measured state at each
-    sweep.  ``momentum_observer``: minus the change of the estimated external
-    joint torques since the sweep began (N.m), so contacts that were already
-    pressing when the sweep started do not count again.  Both are positive
-    where a joint is held back in its positive direction.
+    The reference model restarts from the measured state at each sweep and
+    predicts only while a joint sweeps.  Both signal classes give errors
+    positive where a joint is held back in its positive direction.
     """
 
-    def __init__(self, arm, gains, dt: float, feed_forward: bool, detection):
-        self.method = detection.method
-        self._errors = None
-        if self.method == "reference_model":
-            from .control import ReferenceModel
+    def __init__(self, arm, gains, dt: float, feed_forward: bool):
+        from .control import ReferenceModel
 
-            self.model = ReferenceModel(arm, gains, dt, feed_forward=feed_forward)
-            self._q_model = None
-        else:
-            from .observer import MomentumObserver
-
-            self.observer = MomentumObserver(arm, dt, detection.observer_gain)
-            self._base = np.zeros(arm.n)
+        self.model = ReferenceModel(arm, gains, dt, feed_forward=feed_forward)
+        self._q_model = None
 
     def reset(self, q, qd, tau) -> None:
         """The arm was (re)placed, untouched, at the measured state."""
-        if self.method == "reference_model":
-            self._q_model = None
-        else:
-            self.observer.reset(q, qd, tau)
-            self._base = self.observer.r.copy()
+        self._q_model = None
 
     def measure(self, q, qd, tau):
-        """The errors at this period (None while the reference model has no prediction)."""
-        if self.method == "reference_model":
-            self._errors = None if self._q_model is None else self._q_model - q
-        else:
-            self._errors = self._base - self.observer.update(q, qd, tau)
-        return self._errors
+        """The errors at this period (None while the model has no prediction)."""
+        return None if self._q_model is None else self._q_model - q
 
     def restart(self, q, qd, tau, controller_state) -> None:
-        """A sweep begins: errors count from here."""
-        if self.method == "reference_model":
-            self.model.sync(q, qd, tau, controller_state)
-        else:
-            self._base = self.observer.r.copy()
+        """A sweep begins: the model takes the measured state."""
+        self.model.sync(q, qd, tau, controller_state)
 
     def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
-        """After the controller: the reference model predicts the next period, only while a joint sweeps."""
-        if self.method == "reference_model":
-            self._q_model = self.model.step(q_ref, qd_ref, qdd_ref) if sweeping else None
+        """After the controller: predict the next period, only while a joint sweeps."""
+        self._q_model = self.model.step(q_ref, qd_ref, qdd_ref) if sweeping else None
 
     def recorded(self, q) -> np.ndarray:
-        """The trajectory's detection columns: the model's angles, or the estimated external torques."""
-        if self.method == "reference_model":
-            return q if self._q_model is None else self._q_model.copy()
+        """The trajectory's detection columns: the model's angles (the measured ones when idle)."""
+        return q if self._q_model is None else self._q_model.copy()
+
+
+class _ObserverSignal:
+    """The detector's errors by momentum observer: minus the change of the estimated
+    external joint torques since the sweep began (N.m), so contacts that were
+    already pressing when it began do not count again."""
+
+    def __init__(self, arm, dt: float, gain: float):
+        from .observer import MomentumObserver
+
+        self.observer = MomentumObserver(arm, dt, gain)
+        self._base = np.zeros(arm.n)
+
+    def reset(self, q, qd, tau) -> None:
+        self.observer.reset(q, qd, tau)
+        self._base = self.observer.r.copy()
+
+    def measure(self, q, qd, tau):
+        return self._base - self.observer.update(q, qd, tau)
+
+    def restart(self, q, qd, tau, controller_state) -> None:
+        self._base = self.observer.r.copy()
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        pass  # the observer only reads measurements
+
+    def recorded(self, q) -> np.ndarray:
         return self.observer.r.copy()
 
 
