@@ -225,7 +225,10 @@ def plot_end_configurations(r: Results, path) -> Path:
     Each attempt is a chain of links with a dot at every joint; the true
     object is dashed at its initial pose and dotted where the arm left it;
     the final reconstruction is filled; the object centre's path is drawn
-    when the trajectory was recorded.
+    when the trajectory was recorded.  When the model was also built from
+    the arm at each detected contact (``hull.configurations: contacts``),
+    those configurations are drawn faintly, within the frame of the end
+    configurations.
 
     Examples
     --------
@@ -251,6 +254,15 @@ def plot_end_configurations(r: Results, path) -> Path:
         _fill(ax, r.reconstructions[-1][1], "tab:red", 0.25, "reconstruction")
     if len(r.object_xy) > 1:
         ax.plot(r.object_xy[:, 0], r.object_xy[:, 1], color="k", lw=1.0, label="object centre path")
+    if r.summary.get("hull_configurations") == "contacts":
+        # A straight arm stopped at its first contact reaches far past the wrap: keep the frame.
+        ax.set_autoscale_on(False)
+        label = "arm at each detected contact"
+        for a, c in zip(r.attempts, _colours(len(r.attempts))):
+            for p in a.get("contact_points", []):
+                p = np.asarray(p, float)
+                ax.plot(p[:, 0], p[:, 1], "-", lw=0.6, alpha=0.25, color=c, label=label)
+                label = None
     _frame(ax)
     errs = r.area_errors()
     title = f"{r.name}: end configurations" if r.name else "End configurations"

@@ -116,6 +116,7 @@ def write_results(run, out: Path) -> dict:
         "object_displacement_first_position_m": disp_first,
         "object_final_pose": list(run.final_object_pose),
         "detection": scores,
+        "hull_configurations": run.scenario.hull.configurations,
         "detection_method": run.scenario.detection.method,
         "threshold_unit": run.scenario.detection.unit,
         "thresholds": None if run.thresholds is None else [float(v) for v in run.thresholds],

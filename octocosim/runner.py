@@ -38,7 +38,7 @@ def rotate_pose_about(pose, centre, angle: float) -> tuple[float, float, float]:
     return (centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy, pose[2] + angle)
 
 
-def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None):
+def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None, contacts=()):
     """Inverse convex hull of discretised end configurations.
 
     Parameters
@@ -53,6 +53,12 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
         its counter-clockwise side, the side an Octograsp meets the object
         with (every joint sweeps counter-clockwise); without this the model
         would be inflated by the radius all round.
+    contacts : list of (n+1, 2) arrays, optional
+        More configurations whose links join the model's points but not the
+        choice of its origin: the arm as it stood when a contact was
+        detected.  Every configuration of the arm lies outside the object,
+        so each adds evidence of where the object is not; one taken as a
+        joint stopped on contact has its links where they touched.
 
     Returns
     -------
@@ -71,7 +77,9 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
     between the arm and the closing line back to its base, so only the
     intersection over base positions pins the object down: the centroid of
     one such region can lie outside the object.  If no configuration
-    encloses anything, the mean of the points is used.
+    encloses anything, the mean of the points is used.  Only the end
+    configurations choose the origin: a configuration taken part-way through
+    a wrap encloses a region that need not hold the object.
 
     Examples
     --------
@@ -81,14 +89,24 @@ def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, r
     ...       np.array([[1.5, 1.1], [-1.5, 1.1]]), np.array([[-1.1, 1.5], [-1.1, -1.5]])]
     >>> round(reconstruct(sq, 100, 0.05, radius=[0.1]).polygon.area, 1)
     4.0
+
+    The top link stood 0.2 off the square at the end; as it was when its
+    contact was detected, it lay on the face:
+
+    >>> off = [c + [0.0, 0.2] if k == 2 else c for k, c in enumerate(sq)]
+    >>> round(reconstruct(off, 100, 0.05, radius=[0.1]).polygon.area, 1)
+    4.4
+    >>> round(reconstruct(off, 100, 0.05, radius=[0.1], contacts=[sq[2]]).polygon.area, 1)
+    4.0
     """
     from shapely.geometry import Polygon
 
     from .hull import discretise_links, inverse_convex_hull
 
-    segments = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in configurations])
+    chains = list(configurations) + list(contacts)
+    segments = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in chains])
     if radius is not None:
-        r = np.concatenate([np.broadcast_to(np.asarray(radius, float), (len(c) - 1,)) for c in configurations])
+        r = np.concatenate([np.broadcast_to(np.asarray(radius, float), (len(c) - 1,)) for c in chains])
         d = segments[:, 1] - segments[:, 0]
         left = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
         segments = segments + (r[:, None] * left)[:, None, :]
@@ -449,13 +467,18 @@ class Run:
         q = self.sim.arm_outputs[:n].copy()
         # What the arm knows: its joint angles and where it believes its base is.
         pts = np.asarray(self.arm.link_points(q, base_pose=tuple(base)), dtype=float)
+        # The arm as it stood at each contact this attempt detected, seen from the same believed base.
+        touched = [np.asarray(self.arm.link_points(np.asarray(d.q), base_pose=tuple(base)), dtype=float).tolist()
+                   for d in self.sequence.detections if (d.position, d.attempt) == (position, attempt)]
         self.attempts.append({"position": position + 1, "attempt": attempt + 1, "t": t,
                               "base_pose": [float(b) for b in base], "q": q.tolist(), "points": pts.tolist(),
-                              "true_points": true_pts.tolist()})
+                              "true_points": true_pts.tolist(), "contact_points": touched})
         hull = self.scenario.hull
+        contacts = ([np.array(c) for a in self.attempts for c in a["contact_points"]]
+                    if hull.configurations == "contacts" else [])
         try:
             res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
-                              radius=arm_parameter(self.arm, "radius"))
+                              radius=arm_parameter(self.arm, "radius"), contacts=contacts)
         except OctocosimError as e:
             self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
             return

@@ -140,10 +140,20 @@ class SequenceConfig(_Strict):
 
 
 class HullConfig(_Strict):
-    """Inverse convex hull of the discretised end configurations (paper Section 3)."""
+    """Inverse convex hull of the discretised arm configurations (paper Section 3).
+
+    ``configurations: end`` models the object from each attempt's end
+    configuration, the arm the paper's figures draw.  ``contacts`` adds the
+    arm as it stood at every detected contact, where the detector stopped a
+    joint: the links lie where they touched, before later sweeps pushed them
+    off again (see :func:`octocosim.runner.reconstruct`).
+    """
 
     a_exp: Union[PositiveFloat, Literal["auto"]] = Field(0.05, description="distance inversion exponent")
     points_per_link: PositiveInt = Field(100, le=10000)
+    configurations: Literal["end", "contacts"] = Field(
+        "end", description="arm configurations the model is built from: each attempt's end configuration, "
+                           "or those and the configuration at every detected contact")
 
 
 class Scenario(_Strict):

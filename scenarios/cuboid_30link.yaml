@@ -36,8 +36,9 @@
 # 0.3).  Kept whole (the paper's stop, 1.0) the springs go on pressing the free cuboid, which
 # creeps under any steady push on regularised friction (9.4 mm); dropped (0.0) the unloaded
 # joints yield to the next sweep and the links lift 2-4 mm off the face.  Measured final
-# errors: 0.0: 5.5 %, 0.2: 4.8 %, 0.3: 4.3 %, 0.5: 4.5 %, 0.7: 5.2 %, 1.0: 10.5 %.  After an
-# attempt the arm unwinds
+# errors (end configurations only): 0.0: 5.5 %, 0.2: 4.8 %, 0.3: 4.3 %, 0.5: 4.5 %, 0.7: 5.2 %,
+# 1.0: 10.5 %; with the contact configurations 0.0, 0.2 and 0.3 all give 2.8 %, 0.5: 4.0 %, 0.7: 4.4 %
+# (recomputed from those runs' files; see below).  After an attempt the arm unwinds
 # joint by joint from the tip (sequence.unwind: reverse) instead of all at once, which
 # hooked the wrapped tip behind the cuboid and turned it by up to 0.37 rad.
 #
@@ -47,11 +48,21 @@
 # next base sweep lays links flat on.  Counter-clockwise leaves that face last every time
 # (measured with hold_preload 0: 10.5 % at the end against 5.5 % clockwise).
 #
-# Status (FMI 2 co-simulation, 785 s simulated in 260-300 s): area error after attempts
-# 1-6 12.3, 10.8, 9.0, 8.7, 4.2, 4.3 % (paper: 19.9 % after position 1, 9 % at the third
-# attempt, 4 % at the end), object displaced at most 1.7 mm.  The paper's 4 % is not quite
-# reached: what is left over-covers the faces, where wrapped links stand a millimetre or two
-# off between the ones that touch.
+# Model (hull.configurations: contacts): the inverse convex hull takes, besides each attempt's
+# end configuration, the arm as it stood at each of its detected contacts (177 in all) -- the
+# contact information the Octograsp's stops give, which the paper passes to the hull.  The
+# end configurations alone lose some of it: each later sweep's start jolts the compliant held
+# chain, so links 15-18, flat on the first face when their contacts were detected (gaps under
+# 0.5 mm), stand 1-3 mm off it at the end, and that face alone then over-covers about 3 % of the
+# area.  Only the end configurations choose the hull's origin.
+#
+# Status (FMI 2 co-simulation, 780 s simulated in 220-300 s): area error after attempts 1-6
+# 10.4, 9.0, 7.2, 6.4, 2.8, 2.8 % (paper: 19.9 % after position 1, 9 % at the third attempt,
+# 4 % at the end), object displaced at most 1.7 mm and turned by 0.038 rad.  With the end
+# configurations only (hull.configurations: end) the same settings give 12.3, 10.8, 9.0, 8.7,
+# 4.2, 4.3 %.  What is left is about even between over- and under-coverage (1.4 and 1.5 % of
+# the area), nearly all of it the object turning while it is explored: the faces are measured
+# at different headings.
 name: cuboid_30link
 description: Paper Section 6.1 simulation - 30-link arm, cuboid, 3 positions (pi/4 apart) x 2 attempts, back amount 0.7 rad
 arm: ../models/arm_30link.yaml
@@ -84,3 +95,4 @@ sequence:
 hull:
   a_exp: 0.05
   points_per_link: 100
+  configurations: contacts

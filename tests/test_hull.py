@@ -282,3 +282,28 @@ def test_reconstruction_origin_from_two_long_arms_lies_inside_the_object():
     res = reconstruct([a, b], 100, 0.05, radius=[0.1])
     assert square.contains(Point(res.origin))
     assert area_error(res.polygon, square) < 1.0
+
+
+def test_contact_configurations_refine_the_model_but_not_its_origin():
+    """The end configuration of a wrap stands off one face (later sweeps pushed it off); the arm
+    as it stood when that face's contact was detected lies on it.  Added as contact
+    configurations, its links bring the model back to the face, while the origin is still the one
+    the end configurations alone give (a part-wrapped arm encloses nothing useful)."""
+    from shapely import box
+
+    from octocosim.runner import reconstruct
+
+    square = box(-1.0, -1.0, 1.0, 1.0)
+    # one wrap, counter-clockwise, links of radius 0.1; its first face stands 0.3 off at the end
+    end = np.array([[-3.0, -1.4], [1.1, -1.4], [1.1, 1.1], [-1.1, 1.1], [-1.1, -0.9]])
+    touched = np.array([[-3.0, -1.1], [1.1, -1.1], [1.5, 0.5], [1.0, 2.0], [0.0, 3.0]])
+    far = np.array([[-3.0, -3.0], [-2.0, -3.0], [-1.0, -3.0], [0.0, -3.0], [1.0, -3.0]])
+    alone = reconstruct([end], 100, 0.05, radius=[0.1])
+    both = reconstruct([end], 100, 0.05, radius=[0.1], contacts=[touched, far])
+    assert np.allclose(both.origin, alone.origin)
+    # shapely: the end configuration alone over-covers the bottom face by 0.3 x 2 = 0.6 of 4
+    assert area_error(alone.polygon, square) > 12.0
+    assert area_error(both.polygon, square) < 3.0
+    # a configuration that never came near the object changes nothing
+    assert area_error(reconstruct([end], 100, 0.05, radius=[0.1], contacts=[far]).polygon, square) == \
+        pytest.approx(area_error(alone.polygon, square), abs=1e-9)

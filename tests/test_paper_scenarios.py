@@ -67,23 +67,60 @@ def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(full
 
 @pytest.fixture(scope="session")
 def cuboid_run(tmp_path_factory):
-    """The whole cuboid_30link scenario on the FMUs (about 4 minutes: 785 s simulated)."""
+    """The whole cuboid_30link scenario on the FMUs (about 4 minutes: 780 s simulated)."""
     out = tmp_path_factory.mktemp("cuboid_30link")
     status = main(["run", str(SCENARIOS / "cuboid_30link.yaml"), "-o", str(out), "-q"])
-    return status, json.loads((out / "summary.json").read_text())
+    return status, json.loads((out / "summary.json").read_text()), out
 
 
-def test_cuboid_30link_error_falls_with_the_second_position_and_ends_near_the_paper(cuboid_run):
+def test_cuboid_30link_error_falls_with_each_position_and_ends_within_the_paper(cuboid_run):
     # Paper Section 6.1: 19.9 % after the first position, 9 % at the third attempt (the first
-    # from the second position), 4 % after all six.  Measured here: 12.3, 10.8, 9.0, 8.7, 4.2,
-    # 4.3 %.  The paper's 4 % is not quite reached (see the scenario's header); this guards
-    # what is, with room for the last digits of another platform's floating point.
-    status, s = cuboid_run
+    # from the second position), 4 % after all six.  Measured here: 10.4, 9.0, 7.2, 6.4, 2.8,
+    # 2.8 %; 4 % is the issue's target, asserted as it stands.
+    status, s, _ = cuboid_run
     assert status == 0 and s["status"] == "completed" and s["attempts"] == 6
+    assert s["hull_configurations"] == "contacts"
     err = s["area_error_after_attempt"]
-    assert err[2] < err[1] and err[3] < err[1]  # the second position helps
+    assert err[2] <= 9.0 and err[2] < err[1] and err[3] < err[1]  # the second position helps
     assert err[4] < err[3]  # and the third
-    assert err[5] <= 5.0
+    assert err[5] <= 4.0
     # the detector, judged by the object's contact flags, and the object barely disturbed
     assert s["detection"]["precision"] >= 0.95 and s["detection"]["recall"] >= 0.99
     assert s["object_displacement_max_m"] < 0.005
+
+
+def test_cuboid_30link_contact_configurations_touch_the_object_and_sharpen_the_model(cuboid_run):
+    """Each attempt keeps the arm as it stood at each of its detected contacts: one per row of
+    contacts.csv, and each touching the true object (shapely: some link's surface within 5 mm of
+    it at its initial pose, which the run moves by under 2 mm and turns by under 0.04 rad, and
+    none inside it by more than that).  The end configurations alone, rebuilt from the files,
+    model the object worse."""
+    import csv
+
+    import numpy as np
+    from shapely.geometry import LineString
+
+    from octocosim.arm import load_arm
+    from octocosim.contact import load_object
+    from octocosim.control import arm_parameter
+    from octocosim.evaluate import area_error
+    from octocosim.runner import reconstruct
+
+    _, s, out = cuboid_run
+    sc = load_scenario(SCENARIOS / "cuboid_30link.yaml")
+    truth = load_object(sc.resolve("object")).polygon(sc.object_pose)
+    radius = arm_parameter(load_arm(sc.resolve("arm")), "radius")
+    attempts = json.loads((out / "attempts.json").read_text())["attempts"]
+    with open(out / "contacts.csv") as f:
+        rows = list(csv.DictReader(f))
+    for a in attempts:
+        mine = [r for r in rows if (int(r["position"]), int(r["attempt"])) == (a["position"], a["attempt"])]
+        assert len(a["contact_points"]) == len(mine) > 0
+        for chain in a["contact_points"]:
+            p = np.asarray(chain)
+            links = [LineString(p[k:k + 2]) for k in range(len(p) - 1)]
+            assert min(lk.distance(truth) - r for lk, r in zip(links, radius)) < 0.005
+            assert all(lk.buffer(r).intersection(truth).area < 0.005 * lk.length for lk, r in zip(links, radius))
+    ends = reconstruct([np.array(a["points"]) for a in attempts], sc.hull.points_per_link, sc.hull.a_exp,
+                       radius=radius)
+    assert area_error(ends.polygon, truth) > s["area_error"] + 0.5
