@@ -209,7 +209,8 @@ def compare_rows(a: dict, b: dict) -> list[tuple[str, object, object]]:
 
     rows = [("scenario", a.get("scenario"), b.get("scenario")), ("status", a.get("status"), b.get("status")),
             ("mode", a.get("mode"), b.get("mode")), ("links", a.get("n_links"), b.get("n_links")),
-            ("attempts", a.get("attempts"), b.get("attempts"))]
+            ("attempts", a.get("attempts"), b.get("attempts")),
+            ("model built from", a.get("hull_configurations"), b.get("hull_configurations"))]
     ea, eb = a.get("area_error_after_attempt") or [], b.get("area_error_after_attempt") or []
     for k in range(max(len(ea), len(eb))):
         rows.append((f"area error after attempt {k + 1} (%)", ea[k] if k < len(ea) else None,

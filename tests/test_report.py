@@ -41,7 +41,7 @@ def test_compare_shows_per_attempt_errors_detection_and_displacement(tiny_square
     other.mkdir()
     s = json.loads((tiny_square_results / "summary.json").read_text())
     t = dict(s, area_error_after_attempt=s["area_error_after_attempt"][:1] + [1.0, 0.5],
-             object_displacement_max_m=0.0)
+             object_displacement_max_m=0.0, hull_configurations="contacts")
     (other / "summary.json").write_text(json.dumps(t))
     assert main(["compare", str(tiny_square_results), str(other)]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -57,6 +57,7 @@ def test_compare_shows_per_attempt_errors_detection_and_displacement(tiny_square
     assert row("object displacement max (mm)") == [f"{d_mm:.4g}", "0", f"{-d_mm:.4g}"]
     assert row("detection precision")[0] == f"{s['detection']['precision']:.4g}"
     assert any(ln.startswith("missed contacts") for ln in lines)
+    assert row("model built from") == [s["hull_configurations"], "contacts"] == ["end", "contacts"]
 
 
 def test_compare_rows_of_identical_runs_have_no_difference(tiny_square_results):
