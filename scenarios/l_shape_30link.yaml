@@ -7,7 +7,9 @@
 # 0.00125 / 0.0075 = 16.7 %, however many attempts are made.  (The inverse convex hull itself
 # would follow a notch it had points in: it is the contacts that are missing.)
 #
-# Controller, detection and sequence as scenarios/cuboid_30link.yaml (see its header for why):
+# Controller, detection and sequence as scenarios/cuboid_30link.yaml (see its header for why),
+# except the pace (tip_speed 0.04 m/s, not 0.02: the notch's error is geometric, and the
+# slower pace would only lengthen the run):
 # three base positions pi/4 apart (clockwise) about the object's estimate, two attempts each,
 # back amount 0.7 rad, momentum-observer detection, and the model built from the end
 # configurations and the arm at every detected contact (hull.configurations: contacts).

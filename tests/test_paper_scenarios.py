@@ -67,7 +67,7 @@ def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(full
 
 @pytest.fixture(scope="session")
 def cuboid_run(tmp_path_factory):
-    """The whole cuboid_30link scenario on the FMUs (about 4 minutes: 780 s simulated)."""
+    """The whole cuboid_30link scenario on the FMUs (about 5.5 minutes: 1068 s simulated)."""
     out = tmp_path_factory.mktemp("cuboid_30link")
     status = main(["run", str(SCENARIOS / "cuboid_30link.yaml"), "-o", str(out), "-q"])
     return status, json.loads((out / "summary.json").read_text()), out
@@ -75,8 +75,8 @@ def cuboid_run(tmp_path_factory):
 
 def test_cuboid_30link_error_falls_with_each_position_and_ends_within_the_paper(cuboid_run):
     # Paper Section 6.1: 19.9 % after the first position, 9 % at the third attempt (the first
-    # from the second position), 4 % after all six.  Measured here: 10.4, 9.0, 7.2, 6.4, 2.8,
-    # 2.8 %; 4 % is the issue's target, asserted as it stands.
+    # from the second position), 4 % after all six.  Measured here: 9.9, 8.3, 6.3, 6.4, 1.9,
+    # 1.8 %; 4 % is the issue's target, asserted as it stands.
     status, s, _ = cuboid_run
     assert status == 0 and s["status"] == "completed" and s["attempts"] == 6
     assert s["hull_configurations"] == "contacts"
