@@ -146,7 +146,7 @@ class HullConfig(_Strict):
     configuration, the arm the paper's figures draw.  ``contacts`` adds the
     arm as it stood at every detected contact, where the detector stopped a
     joint: the links lie where they touched, before later sweeps pushed them
-    off again (see :func:`octocosim.runner.reconstruct`).
+    off again (see :func:`octocosim.hull.reconstruct`).
     """
 
     a_exp: Union[PositiveFloat, Literal["auto"]] = Field(0.05, description="distance inversion exponent")

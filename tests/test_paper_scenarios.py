@@ -104,7 +104,7 @@ def test_cuboid_30link_contact_configurations_touch_the_object_and_sharpen_the_m
     from octocosim.contact import load_object
     from octocosim.control import arm_parameter
     from octocosim.evaluate import area_error
-    from octocosim.runner import reconstruct
+    from octocosim.hull import reconstruct
 
     _, s, out = cuboid_run
     sc = load_scenario(SCENARIOS / "cuboid_30link.yaml")
