@@ -39,6 +39,24 @@ def _polygon(shape, what: str):
     return shape
 
 
+def _intersection_area(a, b) -> float:
+    """Area of ``a & b``, guarded against GEOS overlay failures.
+
+    GEOS 3.14's floating-point overlay can return a wrong result for
+    polygons whose edges nearly coincide (two copies of one triangle a few
+    ulps apart intersect in nothing).  Snap-rounding overlay on a grid of
+    1e-12 times the shapes' extent cannot fail that way; it is used when
+    the two disagree, so ordinary results stay exact.
+    """
+    import shapely
+
+    plain = float(shapely.intersection(a, b).area)
+    lo = np.minimum(a.bounds[:2], b.bounds[:2])
+    hi = np.maximum(a.bounds[2:], b.bounds[2:])
+    snapped = float(shapely.intersection(a, b, grid_size=1e-12 * float(np.max(hi - lo))).area)
+    return plain if abs(plain - snapped) <= 1e-9 * min(a.area, b.area) else snapped
+
+
 def area_error(generated, actual) -> float:
     """Paper equation (6): percentage area error of a model, 0 is perfect.
 
@@ -62,7 +80,7 @@ def area_error(generated, actual) -> float:
     """
     gen = _polygon(generated, "generated")
     act = _polygon(actual, "actual")
-    inter = gen.intersection(act).area
+    inter = _intersection_area(gen, act)
     # max(): identical shapes can give -1e-15 from rounding
     return max(0.0, float(100.0 * (gen.area + act.area - 2.0 * inter) / act.area))
 
@@ -78,7 +96,8 @@ def intersection_over_union(generated, actual) -> float:
     """
     gen = _polygon(generated, "generated")
     act = _polygon(actual, "actual")
-    return float(gen.intersection(act).area / gen.union(act).area)
+    inter = _intersection_area(gen, act)
+    return float(inter / (gen.area + act.area - inter))
 
 
 def _convex(shape, what: str):

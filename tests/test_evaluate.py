@@ -27,6 +27,34 @@ def test_area_error_closed_form_rectangles(dx, dy, w, h):
     assert intersection_over_union(gen, act) == pytest.approx(inter / (w * h + 1 - inter), abs=1e-12)
 
 
+# Two copies of one triangle, a few ulps apart (from a rigid move and a direct placement): GEOS
+# 3.14's floating-point overlay intersects them in nothing (libgeos/geos#1344 is of this kind).
+_TRIANGLE_A = ["0x1.13449a6cd94b7p-1", "-0x1.ea62d0bdb11ecp-5", "0x1.10e8afa3dcb59p-1", "0x1.0016c80c19eecp-4",
+               "0x1.b7a56bde93fe0p-2", "-0x1.5cabf5a82bef0p-9"]
+_TRIANGLE_B = ["0x1.13449a6cd94b7p-1", "-0x1.ea62d0bdb11ebp-5", "0x1.10e8afa3dcb59p-1", "0x1.0016c80c19eedp-4",
+               "0x1.b7a56bde93fe0p-2", "-0x1.5cabf5a82bef0p-9"]
+
+
+def test_area_error_of_nearly_identical_polygons_is_nearly_zero():
+    a, b = (np.array([float.fromhex(v) for v in t]).reshape(3, 2) for t in (_TRIANGLE_A, _TRIANGLE_B))
+    assert np.max(np.abs(a - b)) < 1e-16
+    assert area_error(a, b) < 1e-9
+    assert intersection_over_union(a, b) == pytest.approx(1.0, abs=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-4, 4), st.integers(1, 4))
+def test_area_error_of_a_polygon_and_its_copy_a_few_ulps_off(x, y, th, ulps):
+    from shapely import affinity
+
+    tri = affinity.translate(affinity.rotate(box(0, 0, 0.1, 0.05), th, origin=(0, 0), use_radians=True), x, y)
+    p = np.array(tri.exterior.coords)[:-1]
+    q = p.copy()
+    for _ in range(ulps):
+        q = np.nextafter(q, np.inf)
+    assert area_error(p, q) < 1e-9
+
+
 def test_area_error_accepts_vertices():
     assert area_error([[0, 0], [1, 0], [1, 1], [0, 1]], box(0, 0, 1, 1)) == 0.0
 

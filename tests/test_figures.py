@@ -69,7 +69,8 @@ def test_moved_polygon_is_the_object_at_its_final_pose(x0, y0, th0, x1, y1, th1,
     spec = _spec(name)
     moved = moved_polygon(spec.polygon((x0, y0, th0)), (x0, y0, th0), (x1, y1, th1))
     truth = spec.polygon((x1, y1, th1))
-    assert moved.symmetric_difference(truth).area < 1e-9 * truth.area + 1e-12
+    # vertex to vertex, not by overlay: GEOS can fail on copies a few ulps apart (test_evaluate.py)
+    assert moved.hausdorff_distance(truth) < 1e-12
     assert math.isclose(moved.area, truth.area, rel_tol=1e-9)
 
 
