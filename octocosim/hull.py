@@ -415,7 +415,7 @@ def choose_a_exp(points, origin=None, candidates: Sequence[float] = AUTO_A_EXP_C
 
 
 def reconstruct(configurations: list[np.ndarray], points_per_link: int, a_exp, radius=None, contacts=()):
-    """Inverse convex hull of discretised end configurations.
+    """Inverse convex hull of an arm's discretised configurations (ends, and optionally contacts).
 
     Parameters
     ----------
