@@ -5,37 +5,65 @@ alone (the Octograsp algorithm) and the object's perimeter is rebuilt from
 the contacts by an inverse convex hull.  The arm and the object are FMUs
 generated from CasADi models.
 
-The public API is re-exported here in data-flow order: errors and the model
-contract, scenario files, arm dynamics, object and contact, co-simulation
-master (and the direct in-process reference), controller and its linear
-models and experiments, the momentum observer, Octograsp sequence, inverse convex hull and its
-test shapes, evaluation, running, figures and reports, the parameter
-studies and sweeps.
+The package is laid out by the stages of the data flow: ``files`` (arm,
+object, scenario and sweep files) -> ``physics`` (the CasADi models) ->
+``fmu`` (building and loading FMUs) -> ``cosim`` (coupling them) ->
+``controller`` -> ``grasp`` (the Octograsp sequence, contact detection, the
+inverse convex hull and its scores) -> ``run`` (the control loop and its
+observers) -> ``results`` (files and figures) -> ``studies`` and ``bench``
+-> ``cli``.  The names below are the entry points users script against;
+each is imported on first use, so ``import octocosim`` stays fast.
+
+Examples
+--------
+>>> import octocosim
+>>> from shapely.geometry import box
+>>> octocosim.area_error(box(0, 0, 1, 1), box(0, 0, 2, 1))
+50.0
 """
 
-from .errors import *  # noqa: F401,F403
-from .model import *  # noqa: F401,F403
-from .scenario import *  # noqa: F401,F403
-from .armfile import *  # noqa: F401,F403
-from .arm import *  # noqa: F401,F403
-from .codegen import *  # noqa: F401,F403
-from .objectfile import *  # noqa: F401,F403
-from .contact import *  # noqa: F401,F403
-from .fmu import *  # noqa: F401,F403
-from .master import *  # noqa: F401,F403
-from .direct import *  # noqa: F401,F403
-from .control import *  # noqa: F401,F403
-from .linear import *  # noqa: F401,F403
-from .experiments import *  # noqa: F401,F403
-from .observer import *  # noqa: F401,F403
-from .octograsp import *  # noqa: F401,F403
-from .shapes import *  # noqa: F401,F403
-from .hull import *  # noqa: F401,F403
-from .evaluate import *  # noqa: F401,F403
-from .runner import *  # noqa: F401,F403
-from .figures import *  # noqa: F401,F403
-from .report import *  # noqa: F401,F403
-from .studies import *  # noqa: F401,F403
-from .sweep import *  # noqa: F401,F403
+from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._lazy import lazy_names
+from ._version import __version__ as __version__
+
+__all__ = [
+    "load_scenario",
+    "Scenario",
+    "run_scenario",
+    "simulate",
+    "RunResult",
+    "load_arm",
+    "load_object",
+    "build_fmu",
+    "export_fmu",
+    "export_ssp",
+    "reconstruct",
+    "inverse_convex_hull",
+    "area_error",
+    "intersection_over_union",
+    "run_sweep",
+    "OctocosimError",
+]
+
+_WHERE = {
+    "load_scenario": "files.scenario",
+    "Scenario": "files.scenario",
+    "run_scenario": "results.directory",
+    "simulate": "run.scenario_run",
+    "RunResult": "run.result",
+    "load_arm": "physics.arm",
+    "load_object": "files.object_file",
+    "build_fmu": "fmu.packaging",
+    "export_fmu": "fmu.model_files",
+    "export_ssp": "fmu.model_files",
+    "reconstruct": "grasp.reconstruction",
+    "inverse_convex_hull": "grasp.inverse_hull",
+    "area_error": "grasp.metrics",
+    "intersection_over_union": "grasp.metrics",
+    "run_sweep": "studies.sweep",
+    "OctocosimError": "errors",
+}
+
+
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)

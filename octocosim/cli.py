@@ -18,7 +18,7 @@ EXIT_CHECK_FAILED = 1
 
 
 def _cmd_run(args):
-    from .runner import run_scenario
+    from .results.directory import run_scenario
 
     summary = run_scenario(args.scenario, out_dir=args.output, progress=not args.quiet,
                            overrides=dict(args.set or []))
@@ -26,43 +26,43 @@ def _cmd_run(args):
 
 
 def _cmd_export(args):
-    from .fmu import export_cli
+    from .fmu.model_files import export_cli
 
     return export_cli(args)
 
 
 def _cmd_study(args):
-    from .studies import study_cli
+    from .studies.hull_studies import study_cli
 
     return study_cli(args)
 
 
 def _cmd_check(args):
-    from .checks import check_cli
+    from .controller.checks import check_cli
 
     return check_cli(args)
 
 
 def _cmd_report(args):
-    from .report import report_cli
+    from .results.summary import report_cli
 
     return report_cli(args)
 
 
 def _cmd_compare(args):
-    from .report import compare_cli
+    from .results.summary import compare_cli
 
     return compare_cli(args)
 
 
 def _cmd_sweep(args):
-    from .sweep import sweep_cli
+    from .studies.sweep import sweep_cli
 
     return sweep_cli(args)
 
 
 def _cmd_schema(args):
-    from .scenario import schema_cli
+    from .files.scenario import schema_cli
 
     return schema_cli(args)
 
@@ -141,6 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside)")
     s.add_argument("name", choices=["arm", "hull", "fmu", "run", "all"])
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
+    s.add_argument("--scenario", default=None, help="bench run: the scenario file (default square_4link)")
+    s.add_argument("--modes", default=None, type=lambda v: v.split(","), metavar="MODE[,MODE]",
+                   help="bench run: simulation modes to time (default gauss-seidel,jacobi,direct)")
     s.set_defaults(func=_cmd_bench)
     return p
 

@@ -1,4 +1,4 @@
-"""Shared fixtures.  Reference objects and expected answers live in tests/reference.py."""
+"""Shared fixtures.  Reference objects, paths and expected answers live in tests/reference.py."""
 
 from __future__ import annotations
 
@@ -7,9 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-MODELS = ROOT / "models"
-SCENARIOS = ROOT / "scenarios"
+from reference import FMU_VARIANTS, MODELS, ROOT, SCENARIOS, TINY_SQUARE, toy_pendulum_model
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -59,35 +57,12 @@ def arm4():
 
 # ---- FMU fixtures (tests/test_fmu*.py): each FMU is built once per session ----
 
-FMU_VARIANTS = [(2, "me"), (2, "cs"), (3, "me"), (3, "cs")]
-
-
-def toy_pendulum_model():
-    """A damped pendulum with an input, three parameters and outputs with direct feedthrough."""
-    import casadi as ca
-
-    from octocosim.model import OdeModel, Variable
-
-    x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("p", 3)
-    rhs = ca.vertcat(x[1], -p[0] * ca.sin(x[0]) - p[1] * x[1] + p[2] * u[0])
-    out = ca.vertcat(x[0], x[1], ca.cos(x[0]), 2 * u[0] + x[0])
-    return OdeModel(
-        "pendulum",
-        [Variable("q[1]", 0.3, "rad", "angle"), Variable("qd[1]", 0.0, "rad/s", "rate")],
-        [Variable("tau[1]", 0.0, "N.m", "torque")],
-        [Variable("g", 9.81, "m/s2", "gravity over length"), Variable("d", 0.1, "1/s", "damping"),
-         Variable("k", 1.0, "", "input gain")],
-        [Variable("angle[1]", unit="rad"), Variable("rate[1]", unit="rad/s"), Variable("point[0].x", unit="m"),
-         Variable("f_contact[1].x", unit="N")],
-        ca.Function("rhs", [x, u, p], [rhs]), ca.Function("out", [x, u, p], [out]),
-        "damped pendulum (test model)", {"n_links": 1})
-
-
 @pytest.fixture(scope="session")
 def fmu_models():
     """The OdeModels packaged in the FMU tests: toy pendulum, 4-link arm, square object for 4 links."""
-    from octocosim.arm import load_arm
-    from octocosim.contact import load_object, object_model
+    from octocosim.files.object_file import load_object
+    from octocosim.physics.arm import load_arm
+    from octocosim.physics.object_model import object_model
 
     return {"toy": toy_pendulum_model(), "arm": load_arm(MODELS / "arm_4link.yaml").ode_model(),
             "object": object_model(load_object(MODELS / "square_200g.yaml"), 4)}
@@ -109,13 +84,10 @@ def fmus(fmu_models):
 
 # ---- a small real run (tests/test_figures.py, test_report.py, test_sweep.py) ----
 
-TINY_SQUARE = {"simulation.mode": "direct", "sequence.positions": 2, "sequence.attempts_per_position": 1}
-
-
 @pytest.fixture(scope="session")
 def tiny_square_results(tmp_path_factory) -> Path:
     """Results directory of square_4link shortened to one attempt at each of two positions (direct mode)."""
-    from octocosim.runner import run_scenario
+    from octocosim.results.directory import run_scenario
 
     out = tmp_path_factory.mktemp("tiny_square")
     run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False, overrides=dict(TINY_SQUARE))

@@ -6,6 +6,19 @@ geometry, or independent libraries (Pinocchio, shapely).
 
 from __future__ import annotations
 
+from pathlib import Path
+
+# --- Where things are -------------------------------------------------------------------------------
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ROOT / "models"
+SCENARIOS = ROOT / "scenarios"
+
+# --- FMU variants built once per session (tests/test_fmu*.py) --------------------------------------
+FMU_VARIANTS = [(2, "me"), (2, "cs"), (3, "me"), (3, "cs")]
+
+# --- A small real run (tests/test_figures.py, test_report.py, test_sweep.py) ------------------------
+TINY_SQUARE = {"simulation.mode": "direct", "sequence.positions": 2, "sequence.attempts_per_position": 1}
+
 
 # --- Arm dynamics oracle: the same planar chain built in Pinocchio -------------------------------
 
@@ -80,3 +93,26 @@ def square_mean_radius(side: float) -> float:
     import math
 
     return side * (math.sqrt(2) + math.asinh(1.0)) / 6
+
+
+# --- A toy model for the FMU tests ----------------------------------------------------------------
+
+def toy_pendulum_model():
+    """A damped pendulum with an input, three parameters and outputs with direct feedthrough."""
+    import casadi as ca
+
+    from octocosim.physics.ode_model import OdeModel, Variable
+
+    x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("p", 3)
+    rhs = ca.vertcat(x[1], -p[0] * ca.sin(x[0]) - p[1] * x[1] + p[2] * u[0])
+    out = ca.vertcat(x[0], x[1], ca.cos(x[0]), 2 * u[0] + x[0])
+    return OdeModel(
+        "pendulum",
+        [Variable("q[1]", 0.3, "rad", "angle"), Variable("qd[1]", 0.0, "rad/s", "rate")],
+        [Variable("tau[1]", 0.0, "N.m", "torque")],
+        [Variable("g", 9.81, "m/s2", "gravity over length"), Variable("d", 0.1, "1/s", "damping"),
+         Variable("k", 1.0, "", "input gain")],
+        [Variable("angle[1]", unit="rad"), Variable("rate[1]", unit="rad/s"), Variable("point[0].x", unit="m"),
+         Variable("f_contact[1].x", unit="N")],
+        ca.Function("rhs", [x, u, p], [rhs]), ca.Function("out", [x, u, p], [out]),
+        "damped pendulum (test model)", {"n_links": 1})

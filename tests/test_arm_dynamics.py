@@ -7,7 +7,10 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from octocosim.arm import Arm, ArmSpec, LinkSpec, arm_functions
+from octocosim.files.arm_file import ArmSpec, LinkSpec
+from octocosim.physics.arm import Arm
+from octocosim.physics.rigid_body import arm_functions
+
 from reference import pinocchio_chain, pinocchio_external_forces
 
 SIZES = (1, 2, 4, 10, 30)

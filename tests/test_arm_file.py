@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 import yaml
 
-from octocosim.arm import arm_parameter_names, load_arm, load_arm_spec
 from octocosim.errors import ModelFileError
+from octocosim.files.arm_file import arm_parameter_names, load_arm_spec
+from octocosim.physics.arm import load_arm
+
 from reference import PAPER_ARM_LINKS, PAPER_ARM_MASS_KG
 
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from octocosim.arm import LIMIT_DEFLECTION, arm_parameter_names, example_arm, load_arm
+from octocosim.files.arm_file import arm_parameter_names
+from octocosim.physics.arm import LIMIT_DEFLECTION, example_arm, load_arm
 
 
 @pytest.fixture(scope="module")

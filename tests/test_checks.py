@@ -1,4 +1,4 @@
-"""Simulated controller experiments on the arm FMU (octocosim.experiments) and `octocosim check`."""
+"""Simulated controller experiments on the arm FMU (octocosim.controller.torque_chirp) and `octocosim check`."""
 
 from __future__ import annotations
 
@@ -8,9 +8,10 @@ import control
 import numpy as np
 import pytest
 
-from octocosim.control import JointImpedanceController, impedance_gains
-from octocosim.experiments import (TorqueDrive, chirp_response, chirp_signal, deliverable_amplitude, impedance_step,
-                                   static_stiffness, torque_chirp)
+from octocosim.controller.impedance import JointImpedanceController, impedance_gains
+from octocosim.controller.rig import TorqueDrive
+from octocosim.controller.tip_stiffness import impedance_step, static_stiffness
+from octocosim.controller.torque_chirp import chirp_response, chirp_signal, deliverable_amplitude, torque_chirp
 
 #: The torque PI gains that were the defaults before: too slow for the 20 ms motor to realise the impedance.
 SLOW = dict(torque_kp=2.0, torque_ki=40.0)
@@ -52,7 +53,7 @@ def test_step_response_natural_frequency_and_damping(arm1, zeta):
 def test_old_torque_gains_are_too_slow_for_the_target(arm1):
     """With the former default PI (2, 40) the measured natural frequency falls well short, as the linear model
     says; with the defaults (10, 1000) both meet it."""
-    from octocosim.experiments import fit_second_order
+    from octocosim.controller.tip_stiffness import fit_second_order
 
     for gains, slow in ((SLOW, True), ({}, False)):
         s = impedance_step(arm1, impedance_gains(arm1, 20.0, **gains), duration=1.2)
@@ -155,7 +156,7 @@ def _args(name, scenario, out):
 
 
 def test_check_cli_torque(tmp_path, capsys, monkeypatch):
-    import octocosim.checks as checks
+    import octocosim.controller.checks as checks
 
     # shortened sweeps keep the test quick; the command itself runs 20 s and 10 s chirps
     orig = checks.check_torque
@@ -170,7 +171,7 @@ def test_check_cli_torque(tmp_path, capsys, monkeypatch):
 
 def test_check_cli_impedance_exit_status(tmp_path, models_dir, capsys):
     """Default gains pass every check (exit 0); a scenario with the old slow torque loop fails wn (exit 1)."""
-    from octocosim.checks import check_cli
+    from octocosim.controller.checks import check_cli
 
     assert check_cli(_args("impedance", None, tmp_path / "default")) == 0
     assert "FAIL" not in capsys.readouterr().out

@@ -6,9 +6,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from octocosim import build
-from octocosim.codegen import compile_functions
 from octocosim.errors import CompilerError
+from octocosim.native import compiler as build
+from octocosim.native.compiled_function import compile_functions
 
 
 def _functions():

@@ -12,7 +12,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from octocosim import load_object, object_dynamics_function, object_model
+from octocosim.files.object_file import load_object
+from octocosim.physics.object_model import object_dynamics_function, object_model
+
 from reference import ARM_LINK_LENGTH, ARM_LINK_MASS, ARM_LINK_RADIUS, MAX_ARM_FORCE
 
 LINK_INERTIA = ARM_LINK_MASS * ARM_LINK_LENGTH ** 2 / 12

@@ -11,7 +11,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
-from octocosim import ObjectSpec, contact_function, object_model
+from octocosim.files.object_file import ObjectSpec
+from octocosim.physics.contact import contact_function
+from octocosim.physics.object_model import object_model
 
 CP = [1e7, 1.5, 5.0, 0.3, 1e-3]
 
@@ -117,7 +119,9 @@ def test_core_entering_the_polygon_stays_well_defined(functions, pick, heading, 
     pose = (0.1, -0.2, heading)
     core, _ = _core(spec, pose)
     d = np.array([math.cos(phi), math.sin(phi)])
-    centre = np.array(pose[:2]) + off
+    # Offset at right angles to the line, by less than every shape's inradius (the triangle's is 0.035 m):
+    # the line passes through the core.  (An offset of `off` along both axes could leave the triangle.)
+    centre = np.array(pose[:2]) + off * np.array([-d[1], d[0]])
     a, b = centre - 0.08 * d, centre + 0.08 * d
     assert core.intersects(LineString([a, b]))
     rl = 0.01

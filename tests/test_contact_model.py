@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from octocosim import load_object, object_model, object_state
+from octocosim.files.object_file import load_object
+from octocosim.physics.object_model import object_model, object_state
 
 N = 4
 

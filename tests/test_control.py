@@ -1,15 +1,15 @@
-"""Move timing within the motors' torque budget (octocosim.control.move_time)."""
+"""Move timing within the motors' torque budget (octocosim.controller.profiles.move_time)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from octocosim.arm import load_arm
-from octocosim.control import JointImpedanceController, impedance_gains, move_time
+from octocosim.controller.impedance import JointImpedanceController, impedance_gains
+from octocosim.controller.profiles import min_jerk, move_time
 from octocosim.fmu import build_fmu
-from octocosim.master import FMUInstance
-from octocosim.octograsp import min_jerk
+from octocosim.fmu.instance import FMUInstance
+from octocosim.physics.arm import load_arm
 
 
 def _peak_ratio(arm, q0, q1, T, samples=801):

@@ -6,12 +6,18 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely import box
 
 from octocosim.errors import GeometryError
-from octocosim.evaluate import (area_error, convex_volume_intersection, intersection_over_union, volume_error,
-                                volume_intersection_over_union)
+from octocosim.grasp.metrics import (
+    area_error,
+    convex_volume_intersection,
+    intersection_over_union,
+    volume_error,
+    volume_intersection_over_union,
+)
 
 CUBE = np.array(list(itertools.product([0.0, 1.0], repeat=3)))
 

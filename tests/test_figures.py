@@ -11,11 +11,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from octocosim.contact import load_object
-from octocosim.evaluate import area_error
-from octocosim.figures import FIGURES, load_results, make_figures, moved_polygon
+from octocosim.files.object_file import load_object
+from octocosim.grasp.metrics import area_error
+from octocosim.results.figures import FIGURES, make_figures
+from octocosim.results.reader import load_results, moved_polygon
 
-from conftest import MODELS
+from reference import MODELS
 
 
 def _png(path):

@@ -11,7 +11,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from conftest import FMU_VARIANTS
+from reference import FMU_VARIANTS
 
 MODELS = ["toy", "arm", "object"]
 

@@ -10,11 +10,11 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 
-import octocosim.build as obuild
-from octocosim.arm import load_arm
+import octocosim.native.compiler as obuild
 from octocosim.cli import main
 from octocosim.errors import CompilerError, FMUError
 from octocosim.fmu import FmuStepper, build_fmu, export_ssp, ssp_parameter_set
+from octocosim.physics.arm import load_arm
 
 # The object's start pose and arm chain points that push link 2 into the square's lower edge
 POSE = {"x": 0.2, "y": 0.12, "heading": 0.0}
@@ -123,6 +123,7 @@ def test_nonfinite_state_in_model_exchange_gives_error(fmus):
 
 
 def test_libcosimpy_runs_fmi2_cs_and_agrees_with_fmpy(fmus, fmu_models):
+    pytest.importorskip("libcosimpy", reason="libcosimpy is a test dependency on Linux x86-64 only")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
@@ -225,7 +226,7 @@ def test_export_command_rejects_a_non_model_file(tmp_path, capsys):
 
 
 def _unique_toy(name):
-    from conftest import toy_pendulum_model
+    from reference import toy_pendulum_model
 
     m = toy_pendulum_model()
     m.name = name
@@ -237,7 +238,7 @@ def test_missing_compiler_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.delenv("CC", raising=False)
     obuild.find_c_compiler.cache_clear()
-    import octocosim.fmu.build as fbuild
+    import octocosim.fmu.packaging as fbuild
 
     fbuild._compiler_id.cache_clear()
     try:
@@ -250,7 +251,7 @@ def test_missing_compiler_is_a_clear_error(tmp_path, monkeypatch):
 
 
 def test_interrupted_build_leaves_nothing(tmp_path, monkeypatch):
-    import octocosim.fmu.build as fbuild
+    import octocosim.fmu.packaging as fbuild
 
     monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path / "cache"))
 

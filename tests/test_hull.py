@@ -7,14 +7,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely import MultiPoint, Point, Polygon
 
 from octocosim.errors import GeometryError
-from octocosim.evaluate import area_error, volume_error
-from octocosim.hull import choose_a_exp, discretise_links, inverse_convex_hull
-from octocosim.shapes import boundary_points, paper_shapes, random_links
-
+from octocosim.grasp.inverse_hull import choose_a_exp, discretise_links, inverse_convex_hull
+from octocosim.grasp.metrics import area_error, volume_error
+from octocosim.studies.shapes import boundary_points, paper_shapes, random_links
 
 # ---------------------------------------------------------------- paper, Section 3.2
 
@@ -269,7 +269,7 @@ def test_reconstruction_origin_from_two_long_arms_lies_inside_the_object():
     with a second base position, the intersection pins the origin inside and the model is right."""
     from shapely import box
 
-    from octocosim.hull import reconstruct
+    from octocosim.grasp.reconstruction import reconstruct
 
     square = box(-1.0, -1.0, 1.0, 1.0)
     # links of radius 0.1 lying on the faces of the 2 x 2 square, counter-clockwise, from far bases
@@ -291,7 +291,7 @@ def test_contact_configurations_refine_the_model_but_not_its_origin():
     the end configurations alone give (a part-wrapped arm encloses nothing useful)."""
     from shapely import box
 
-    from octocosim.hull import reconstruct
+    from octocosim.grasp.reconstruction import reconstruct
 
     square = box(-1.0, -1.0, 1.0, 1.0)
     # one wrap, counter-clockwise, links of radius 0.1; its first face stands 0.3 off at the end

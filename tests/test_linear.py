@@ -1,4 +1,4 @@
-"""Linear models (octocosim.linear) against independent routes: hand formulas, the mass matrix, the FMU."""
+"""Linear models (octocosim.controller.linear_models) against independent routes: hand formulas, the mass matrix, the FMU."""
 
 from __future__ import annotations
 
@@ -6,11 +6,18 @@ import control
 import numpy as np
 import pytest
 
-from octocosim.arm import Arm, load_arm
-from octocosim.control import impedance_gains, tip_to_joint_stiffness
-from octocosim.linear import (closed_loop, impedance_parameters, linearise_plant, static_tip_stiffness,
-                              target_admittance, target_impedance, torque_loop)
-from octocosim.scenario import load_scenario
+from octocosim.controller.impedance import impedance_gains, tip_to_joint_stiffness
+from octocosim.controller.linear_models import (
+    closed_loop,
+    impedance_parameters,
+    linearise_plant,
+    static_tip_stiffness,
+    target_admittance,
+    target_impedance,
+    torque_loop,
+)
+from octocosim.files.scenario import load_scenario
+from octocosim.physics.arm import Arm, load_arm
 
 
 @pytest.mark.parametrize("k", [10.0, 20.0, 40.0])
@@ -93,7 +100,7 @@ def test_discrete_and_continuous_models_agree_at_low_frequency(arm1):
 
 def test_discrete_closed_loop_predicts_the_fmu(arm1):
     """Coulomb-free arm FMU under the real controller against the ZOH-discretised linear closed loop."""
-    from octocosim.experiments import impedance_step
+    from octocosim.controller.tip_stiffness import impedance_step
 
     s = impedance_step(arm1, impedance_gains(arm1, 20.0), parameters={"coulomb[1]": 0.0})
     err = np.abs(s.model_displacement - s.displacement).max() / np.abs(s.displacement).max()

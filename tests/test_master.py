@@ -8,10 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from octocosim import load_arm, load_object, object_model
+from octocosim.cosim.coupling import CoSimulation, impulse_names
 from octocosim.errors import FMUError
+from octocosim.files.object_file import load_object
 from octocosim.fmu import build_fmu
-from octocosim.master import CoSimulation, FMUInstance, impulse_names
+from octocosim.fmu.instance import FMUInstance
+from octocosim.physics.arm import load_arm
+from octocosim.physics.object_model import object_model
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,8 +37,6 @@ def _instances(pair, object_start=None, arm_start=None):
     return a, o
 
 
-@pytest.mark.parametrize("mode, order", [("gauss-seidel", ("arm", "object")), ("gauss-seidel", ("object", "arm")),
-                                         ("jacobi", ("arm", "object"))])
 def _push(sim, a, o, am):
     """Swing the base joint into the square for 0.15 s, then let go; returns the impulse fed to the arm."""
     fed = np.zeros(2)
@@ -70,15 +71,7 @@ def test_impulse_coupling_hands_the_arm_all_the_momentum_the_object_got(pair, mo
 
 
 def _read(inst: FMUInstance, names: list[str]) -> np.ndarray:
-    import ctypes
-
-    vr = (ctypes.c_uint * len(names))(*[inst.vr[n] for n in names])
-    val = (ctypes.c_double * len(names))()
-    if inst.fmi == 2:
-        inst._check(inst._dll.fmi2GetReal(inst._c, vr, len(names), val), "get")
-    else:
-        inst._check(inst._dll.fmi3GetFloat64(inst._c, vr, len(names), val, len(names)), "get")
-    return np.array(val[:])
+    return inst.get_values(names)
 
 
 def test_sampled_coupling_loses_momentum_that_impulse_coupling_keeps(pair):
@@ -113,16 +106,17 @@ def test_fmu_error_status_carries_the_fmus_own_message(pair):
     vr = (ctypes.c_uint * 1)(a.vr["tau_cmd[1]"])
     val = (ctypes.c_double * 1)(np.inf)
     with pytest.raises(FMUError, match=r"arm: set returned Error at t=0\.0000 s \(the FMU says: .*tau_cmd\[1\]"):
-        a._check(a._dll.fmi2SetReal(a._c, vr, 1, val), "set")
+        a.check(a.dll.fmi2SetReal(a.component, vr, 1, val), "set")
     a.free()
 
 
 def test_a_run_stopped_by_an_fmu_error_leaves_a_readable_summary(tmp_path):
     """Fault injection at the controller: after 1 s it commands NaN, the master refuses it, the run
     stops, and summary.json says where (time, position, attempt, phase) and why."""
-    from octocosim.report import write_results
-    from octocosim.runner import Run
-    from octocosim.scenario import load_scenario
+    from octocosim.files.scenario import load_scenario
+    from octocosim.results.writer import write_results
+    from octocosim.run.calibration import Calibration
+    from octocosim.run.scenario_run import ScenarioRun
 
     class Broken:
         def __init__(self, ctrl):
@@ -136,19 +130,17 @@ def test_a_run_stopped_by_an_fmu_error_leaves_a_readable_summary(tmp_path):
         def __getattr__(self, name):
             return getattr(self.ctrl, name)
 
-    class BrokenRun(Run):
-        def _controller(self):
-            ctrl, model = super()._controller()
+    class BrokenRun(ScenarioRun):
+        def controller(self):
+            ctrl, model = super().controller()
             return Broken(ctrl), model
 
         def calibrate(self):
-            self.thresholds = np.full(self.n, 1e-3)
-            return self.thresholds
+            return Calibration(np.full(self.scene.n, 1e-3), np.zeros(0), self.scene.n)
 
     sc = load_scenario(ROOT / "scenarios" / "square_4link.yaml", overrides={"sequence.positions": 1})
-    run = BrokenRun(sc)
-    run.execute()
-    summary = write_results(run, tmp_path)
+    result = BrokenRun(sc).execute()
+    summary = write_results(result, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk == json.loads(json.dumps(summary))
     assert on_disk["status"] == "failed"

@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
-from octocosim import ModelFileError, load_object
-from octocosim.objectfile import convex_decomposition, is_convex
+from octocosim.errors import ModelFileError
+from octocosim.files.object_file import convex_decomposition, is_convex, load_object
+
 from reference import regular_polygon_polar_moment, square_mean_radius
 
 OBJECTS = ["square_200g", "cuboid", "triangle", "pentagon", "circle", "l_shape"]
@@ -72,7 +73,7 @@ def test_friction_radius_by_sampling(models_dir, name):
 
 
 def test_rounded_square_mass_properties():
-    from octocosim import ObjectSpec
+    from octocosim.files.object_file import ObjectSpec
 
     spec = ObjectSpec.from_dict({"name": "r", "mass": 1.0, "shape": {"kind": "square", "side": 0.1},
                                  "rounding_radius": 0.01})

@@ -1,15 +1,15 @@
-"""The generalised-momentum observer (octocosim.observer), checked against Pinocchio and the arm FMU."""
+"""The generalised-momentum observer (octocosim.controller.momentum_observer), checked against Pinocchio and the arm FMU."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from octocosim.arm import load_arm
-from octocosim.control import JointImpedanceController, impedance_gains
+from octocosim.controller.impedance import JointImpedanceController, impedance_gains
+from octocosim.controller.momentum_observer import MomentumObserver, momentum_function
 from octocosim.fmu import build_fmu
-from octocosim.master import FMUInstance
-from octocosim.observer import MomentumObserver, momentum_function
+from octocosim.fmu.instance import FMUInstance
+from octocosim.physics.arm import load_arm
 
 from reference import pinocchio_chain, pinocchio_external_forces
 

@@ -8,10 +8,11 @@ import json
 import jsonschema
 import pytest
 import yaml
-from conftest import SCENARIOS
 
 from octocosim.cli import main
-from octocosim.scenario import load_scenario, scenario_schema
+from octocosim.files.scenario import load_scenario, scenario_schema
+
+from reference import SCENARIOS
 
 SCENARIO_FILES = sorted(SCENARIOS.glob("*.yaml"))
 
@@ -100,11 +101,10 @@ def test_cuboid_30link_contact_configurations_touch_the_object_and_sharpen_the_m
     import numpy as np
     from shapely.geometry import LineString
 
-    from octocosim.arm import load_arm
-    from octocosim.contact import load_object
-    from octocosim.control import arm_parameter
-    from octocosim.evaluate import area_error
-    from octocosim.hull import reconstruct
+    from octocosim.files.object_file import load_object
+    from octocosim.grasp.metrics import area_error
+    from octocosim.grasp.reconstruction import reconstruct
+    from octocosim.physics.arm import arm_parameter, load_arm
 
     _, s, out = cuboid_run
     sc = load_scenario(SCENARIOS / "cuboid_30link.yaml")

@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 import shutil
 
-
 from octocosim.cli import main
-from octocosim.figures import FIGURES
-from octocosim.report import compare_rows
+from octocosim.results.figures import FIGURES
+from octocosim.results.summary import compare_rows
 
 DATA_FILES = ("summary.json", "attempts.json", "trajectory.csv", "contacts.csv", "sweeps.csv",
               "reconstruction.wkt", "reconstruction.geojson")
@@ -76,7 +75,7 @@ def test_compare_needs_two_results_directories(tiny_square_results, tmp_path, ca
 
 def test_summary_prints_when_detection_is_undefined(tmp_path, capsys):
     """A run in which every detection was false has no recall and no delay: still one clean summary."""
-    from octocosim.report import print_summary
+    from octocosim.results.summary import print_summary
 
     s = {"scenario": "s", "status": "completed", "stopped": None, "area_error_after_attempt": [50.0],
          "detection": {"precision": 0.0, "recall": None, "max_delay": None},

@@ -14,7 +14,7 @@ import pytest
 from shapely import wkt
 
 from octocosim import load_object
-from octocosim.runner import run_scenario
+from octocosim.results.directory import run_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "square_4link.yaml"

@@ -10,7 +10,7 @@ import yaml
 
 from octocosim.cli import main
 from octocosim.errors import ScenarioError
-from octocosim.scenario import load_scenario, scenario_schema
+from octocosim.files.scenario import load_scenario, scenario_schema
 
 ROOT = Path(__file__).resolve().parent.parent
 

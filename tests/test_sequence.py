@@ -1,4 +1,4 @@
-"""The Octograsp state machine on its own (octocosim.octograsp), driven by a scripted arm.
+"""The Octograsp state machine on its own (octocosim.grasp.sequence), driven by a scripted arm.
 
 The arm here tracks its reference perfectly, except where a test makes it settle elsewhere; a contact
 is a detection error over threshold on the sweeping joint at a chosen angle.
@@ -6,11 +6,24 @@ is a detection error over threshold on the sweeping joint at a chosen angle.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
-from octocosim.octograsp import ContactDetector, OctograspSequence
-from octocosim.scenario import SequenceConfig
+from octocosim.files.scenario import SequenceConfig
+from octocosim.grasp.detection import ContactDetector
+from octocosim.grasp.sequence import (
+    Action,
+    Ending,
+    Event,
+    Next,
+    OctograspSequence,
+    Phase,
+    after_move,
+    after_sweep,
+    base_sweep_limit,
+)
 
 DT = 0.001
 
@@ -111,3 +124,53 @@ def test_a_contact_stop_is_followed_by_a_gentle_second_approach_of_the_same_join
     assert q_second[0] == pytest.approx(first.q_end - 0.004, abs=1e-9)
     # past its ramp, the reference advances at 0.2 x 0.5 rad/s
     assert np.max(np.diff(q_second) / DT) == pytest.approx(0.1, rel=1e-6)
+
+
+# -- the state machine's rules, on their own -----------------------------------------------------
+
+
+@pytest.mark.parametrize("attempt, contact, expected", [
+    (0, 0.8, 2.0),       # attempt 1 sweeps to the limit
+    (1, 0.8, 0.7),       # attempt k stops k x back amount short of attempt 1's base contact
+    (3, 0.8, 0.5),
+    (2, None, 1.8),      # no base contact at attempt 1: short of the limit instead
+    (1, 2.5, 2.0),       # never past the limit
+])
+def test_attempt_k_stops_the_base_joint_k_back_amounts_short(attempt, contact, expected):
+    assert base_sweep_limit(2.0, attempt, contact, 0.1) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("joint, ended_by, approach, ratio, expected", [
+    (0, Ending.CONTACT, False, None, Next(Action.SWEEP, 1)),       # the next joint sweeps
+    (0, Ending.LIMIT, False, 0.2, Next(Action.SWEEP, 1)),          # a limit never asks for a second approach
+    (1, Ending.CONTACT, False, 0.2, Next(Action.APPROACH, 1)),     # a contact stop: the same joint, gently
+    (1, Ending.CONTACT, True, 0.2, Next(Action.SWEEP, 2)),         # after the second approach: onwards
+    (2, Ending.CONTACT, False, None, Next(Action.RECORD)),         # the tip joint: record the configuration
+    (2, Ending.CONTACT, True, 0.2, Next(Action.RECORD)),
+])
+def test_what_follows_a_sweep(joint, ended_by, approach, ratio, expected):
+    assert after_sweep(joint, ended_by, approach, 3, ratio) == expected
+
+
+def test_what_follows_a_move():
+    assert after_move(Phase.STRAIGHTEN) == Next(Action.SWEEP, 0)
+    assert after_move(Phase.UNWIND) == Next(Action.NEXT_ATTEMPT)
+
+
+def test_every_phase_and_event_in_order_over_one_position():
+    """The whole cycle on a 2-joint arm, two attempts: the phases it passes through, and its events."""
+    seq, trace = _run(_config(attempts_per_position=2), n=2, contact_at=np.array([0.3, 0.2]), until="position_done",
+                      t_max=60.0)
+    phases = [p for _, p, _, _ in trace]
+    order = [p for k, p in enumerate(phases) if k == 0 or p != phases[k - 1]]
+    assert order == ["straighten", "settle", "sweep", "settle", "sweep", "settle", "unwind", "settle",
+                     "sweep", "settle", "sweep", "settle", "unwind", "settle", "done"]
+    assert all(isinstance(p, Phase) for p in phases)
+    assert seq.event == Event.POSITION_DONE and seq.attempt == 2
+    assert [(s.attempt, s.joint, s.ended_by) for s in seq.sweeps] == [(0, 1, Ending.CONTACT), (0, 2, Ending.CONTACT),
+                                                                      (1, 1, Ending.LIMIT), (1, 2, Ending.CONTACT)]
+    # the second attempt's base sweep ended one back amount short of the first's contact
+    assert seq.sweeps[2].q_end == pytest.approx(seq.sweeps[0].q_end - 0.1, abs=1e-9)
+    # phases and endings print and serialise as their names
+    assert json.dumps([Phase.SWEEP, Ending.CONTACT, Event.ATTEMPT_DONE]) == '["sweep", "contact", "attempt_done"]'
+    assert f"{Phase.SETTLE}" == str(Phase.SETTLE) == "settle"

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from octocosim.cli import main
-from octocosim.shapes import paper_shapes
-from octocosim.studies import aexp_study, discretisation_study, timing_study, write_study
+from octocosim.studies.hull_studies import aexp_study, discretisation_study, timing_study, write_study
+from octocosim.studies.shapes import paper_shapes
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

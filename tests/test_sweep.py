@@ -6,13 +6,15 @@ import json
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS, TINY_SQUARE
 
 from octocosim.cli import main
 from octocosim.errors import ScenarioError
-from octocosim.runner import run_scenario
-from octocosim.scenario import load_scenario
-from octocosim.sweep import expand_sweep, load_sweep, read_table, run_one, run_sweep
+from octocosim.files.scenario import load_scenario
+from octocosim.files.sweep_file import expand_sweep, load_sweep
+from octocosim.results.directory import run_scenario
+from octocosim.studies.sweep import read_table, run_one, run_sweep
+
+from reference import SCENARIOS, TINY_SQUARE
 
 
 def _write(path, text):

@@ -22,8 +22,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..model import OdeModel
-from .build import build_fmu
+from .._version import __version__
+from ..physics.ode_model import OdeModel
+from .packaging import build_fmu
 
 __all__ = ["connections", "default_object_pose", "build_ssp", "ssp_parameter_set"]
 
@@ -116,7 +117,7 @@ def build_ssp(arm: OdeModel, obj: OdeModel, out_dir: str | os.PathLike, object_p
     conns = connections(arm, obj)
     ssd = ['<?xml version="1.0" encoding="UTF-8"?>',
            f'<ssd:SystemStructureDescription {_NS} version="1.0" name={quoteattr(name)} '
-           'generationTool="octocosim 0.1.0">',
+           f'generationTool="octocosim {__version__}">',
            f"  <ssd:System name={quoteattr(name)} description=\"arm and object, coupled by contact\">"]
     # fmpy needs every component input connected: the free ones (motor commands) become system inputs
     fed = {(b, bc) for _, _, b, bc in conns}

@@ -2,26 +2,24 @@
 
 fmpy's high-level calls (``fmu.setReal``/``doStep``/``getReal``) convert
 Python lists to ctypes arrays and check every status in Python on each
-call, which costs tens of microseconds per step.  :class:`FmuStepper` is
-the master's own :class:`octocosim.master.FMUInstance` (raw exported
-functions, preallocated buffers shared with numpy) with a small
-single-FMU interface: write :attr:`u`, call :meth:`step`, read :attr:`y`,
-and roll back with :meth:`get_state` / :meth:`set_state`.  Unlike the
-master, it hands non-finite inputs to the FMU, whose own check refuses them.
+call, which costs tens of microseconds per step.  :class:`FmuStepper` wraps
+an :class:`octocosim.fmu.instance.FMUInstance` (raw exported functions,
+preallocated buffers shared with numpy) in a small single-FMU interface:
+write :attr:`u`, call :meth:`step`, read :attr:`y`, and roll back with
+:meth:`get_state` / :meth:`set_state`.  Unlike the co-simulation master, it
+hands non-finite inputs to the FMU, whose own check refuses them.
 """
 
 from __future__ import annotations
 
-import ctypes
-
 import numpy as np
 
-from ..master import FMUInstance
+from .instance import FMUInstance
 
 __all__ = ["FmuStepper"]
 
 
-class FmuStepper(FMUInstance):
+class FmuStepper:
     """Step one co-simulation FMU from Python with minimal per-call overhead.
 
     Parameters
@@ -54,7 +52,7 @@ class FmuStepper(FMUInstance):
     Examples
     --------
     >>> import casadi as ca
-    >>> from octocosim.model import OdeModel, Variable
+    >>> from octocosim.physics.ode_model import OdeModel, Variable
     >>> from octocosim.fmu import build_fmu
     >>> x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     >>> m = OdeModel("decay", [Variable("x", 1.0)], [Variable("u")], [Variable("k", 2.0)],
@@ -69,59 +67,50 @@ class FmuStepper(FMUInstance):
 
     def __init__(self, fmu, inputs: list[str], outputs: list[str], start_values: dict | None = None,
                  start_time: float = 0.0, name: str = "instance"):
-        super().__init__(fmu, "cs", start_values or {}, inputs, outputs, instance_name=name,
-                         start_time=start_time, check_inputs=False)
+        self.instance = FMUInstance(fmu, "cs", start_values or {}, inputs, outputs, instance_name=name,
+                                    start_time=start_time, check_inputs=False)
 
     @property
     def u(self) -> np.ndarray:
-        return self.inputs
+        return self.instance.inputs
 
     @property
     def y(self) -> np.ndarray:
-        return self.outputs
+        return self.instance.outputs
 
     @property
     def time(self) -> float:
-        return self.t
+        return self.instance.t
+
+    @property
+    def log(self) -> list[str]:
+        return self.instance.log
 
     def step(self, h: float) -> np.ndarray:
         """Set :attr:`u`, advance by `h`, read the outputs into :attr:`y` and return it."""
-        self.write_inputs()
-        self.do_step(h)
-        return self.outputs
+        self.instance.write_inputs()
+        self.instance.do_step(h)
+        return self.instance.outputs
 
     def get(self, names: list[str]) -> np.ndarray:
         """Current values of the real variables `names`."""
-        vr = (ctypes.c_uint * len(names))(*[self.vr[n] for n in names])
-        val = (ctypes.c_double * len(names))()
-        extra = [len(names)] if self.fmi == 3 else []
-        self._check(self._get(self._c, vr, len(names), val, *extra), "get values")
-        return np.array(val[:])
+        return self.instance.get_values(names)
 
     def get_state(self):
         """Save the FMU state (with the time); pass the result to :meth:`set_state`."""
-        fmu = self._fmu
-        return (fmu.getFMUState() if self.fmi == 3 else fmu.getFMUstate()), self.t
+        return self.instance.get_state()
 
     def set_state(self, state) -> None:
         """Restore a state from :meth:`get_state`; the next step repeats bit for bit."""
-        handle, t = state
-        if self.fmi == 3:
-            self._fmu.setFMUState(handle)
-        else:
-            self._fmu.setFMUstate(handle)
-        self.t = t
+        self.instance.set_state(state)
 
     def free_state(self, state) -> None:
         """Release a state from :meth:`get_state`."""
-        if self.fmi == 3:
-            self._fmu.freeFMUState(state[0])
-        else:
-            self._fmu.freeFMUstate(state[0])
+        self.instance.free_state(state)
 
     def close(self) -> None:
         """Terminate and free the instance and remove the unpacked FMU."""
-        self.free()
+        self.instance.free()
 
     def __enter__(self) -> "FmuStepper":
         return self

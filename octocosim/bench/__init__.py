@@ -1,0 +1,30 @@
+"""``octocosim bench NAME``: benchmarks, never pass/fail tests.
+
+Each benchmark is a module of this package with a ``run(quick: bool) ->
+int`` function: ``arm`` (:mod:`.rnea_timing`), ``hull``
+(:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`) and ``run``
+(:mod:`.run_timing`).  Benchmarks print timings as ratios
+against a baseline measured in the same run, because the machines they run
+on are shared and noisy.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = ["bench_cli", "BENCHMARKS"]
+
+BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing"}
+
+
+def bench_cli(args) -> int:
+    """Run the benchmark named by ``args.name`` (or all of them)."""
+    names = list(BENCHMARKS) if args.name == "all" else [args.name]
+    status = 0
+    for name in names:
+        mod = importlib.import_module(f"{__name__}.{BENCHMARKS[name]}")
+        print(f"== benchmark: {name} ==", flush=True)
+        extra = ({"scenario": getattr(args, "scenario", None), "modes": getattr(args, "modes", None)}
+                 if name == "run" else {})
+        status |= int(mod.run(quick=args.quick, **extra) or 0)
+    return status

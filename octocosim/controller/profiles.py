@@ -1,0 +1,117 @@
+"""Reference profiles: minimum-jerk moves, smooth sweeps, and moves timed within a torque budget.
+
+The Octograsp sequence (:mod:`octocosim.grasp.sequence`) drives the joints
+with these: straighten and unwind moves are minimum-jerk
+(:func:`min_jerk`), each lasting at least :func:`move_time` so that the
+motors stay within a share of their limits; a sweep runs at constant speed
+with cubic speed-up and slow-down (:func:`smooth_sweep`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..physics.arm import arm_parameter
+
+__all__ = ["min_jerk", "smooth_sweep", "move_time"]
+
+
+def min_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float):
+    """Minimum-jerk move from `q0` to `q1`: position, velocity, acceleration at time `t`.
+
+    Examples
+    --------
+    >>> p, v, a = min_jerk(np.array([0.0]), np.array([1.0]), 2.0, 1.0)
+    >>> float(p[0]), float(v[0]), float(a[0])
+    (0.5, 0.9375, 0.0)
+    """
+    tau = min(max(t / duration, 0.0), 1.0)
+    s = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+    ds = 30 * tau ** 2 * (1 - tau) ** 2 / duration
+    dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration ** 2
+    if t >= duration:
+        ds = dds = 0.0
+    d = q1 - q0
+    return q0 + s * d, ds * d, dds * d
+
+
+def smooth_sweep(distance: float, speed: float, ramp: float):
+    """Profile of a sweep over `distance` at `speed` with smooth speed-up and slow-down.
+
+    Speed follows a cubic smoothstep over `ramp` seconds at each end, so the
+    acceleration is continuous.  Returns ``(duration, f)`` where ``f(t)``
+    gives distance, speed and acceleration at time `t`.
+
+    Examples
+    --------
+    >>> T, f = smooth_sweep(1.0, 0.5, 0.2)
+    >>> round(T, 6), [round(float(x), 6) + 0.0 for x in f(T)]
+    (2.2, [1.0, 0.0, 0.0])
+    >>> [round(float(x), 6) for x in f(1.1)]
+    [0.5, 0.5, 0.0]
+    """
+    sign = 1.0 if distance >= 0 else -1.0
+    D = abs(distance)
+    if D <= speed * ramp:
+        speed = D / ramp if ramp > 0 else 0.0
+    T = (D / speed if speed > 0 else 0.0) + ramp
+
+    def ramp_up(t):
+        tau = t / ramp
+        return (speed * ramp * (tau ** 3 - 0.5 * tau ** 4), speed * (3 * tau ** 2 - 2 * tau ** 3),
+                speed / ramp * (6 * tau - 6 * tau ** 2))
+
+    def f(t):
+        t = min(max(t, 0.0), T)
+        if t < ramp:
+            p, v, a = ramp_up(t)
+        elif t > T - ramp:
+            p, v, a = ramp_up(T - t)
+            p, a = D - p, -a
+        else:
+            p, v, a = speed * ramp / 2 + speed * (t - ramp), speed, 0.0
+        return sign * p, sign * v, sign * a
+
+    return T, f
+
+
+def move_time(arm, q_from, q_to, fraction: float = 0.5, samples: int = 41) -> float:
+    """Shortest minimum-jerk move from `q_from` to `q_to` whose computed torque stays in budget.
+
+    Along a straight joint-space path every velocity and acceleration term
+    of the inverse dynamics scales as ``1 / T**2``, so one evaluation of the
+    path at ``T = 1`` gives the shortest ``T`` for which no joint's torque
+    exceeds ``fraction`` of its motor limit (gravity, which does not scale,
+    is taken off the budget first).  A long chain needs this: straightening
+    30 small curls together turns the tip through their sum, and a move timed
+    by the largest joint change alone asks the base motor for several times
+    its limit; a saturated motor leaves its joint unregulated and the light
+    joints beyond it whip.
+
+    Returns 0.0 when the move needs no torque at all (nothing moves), and
+    ``inf`` when gravity alone takes the whole budget.
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> arm = example_arm(2)
+    >>> T = move_time(arm, np.zeros(2), np.array([1.0, 0.0]))
+    >>> peak = max(abs(arm.inverse_dynamics(*min_jerk(np.zeros(2), np.array([1.0, 0.0]), T, t))).max()
+    ...            for t in np.linspace(0, T, 41))
+    >>> round(float(peak / 2.0), 3)   # half the 2 N.m limit, reached at a sample
+    0.5
+    """
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    if not np.any(q_to != q_from):
+        return 0.0
+    budget = fraction * arm_parameter(arm, "torque_limit")
+    zero = np.zeros(arm.n)
+    need = 0.0
+    for t in np.linspace(0.0, 1.0, samples):
+        q, qd, qdd = min_jerk(q_from, q_to, 1.0, t)
+        static = arm.inverse_dynamics(q, zero, zero)
+        spare = budget - np.abs(static)
+        if np.any(spare <= 0):
+            return float("inf")
+        need = max(need, float(np.max(np.abs(arm.inverse_dynamics(q, qd, qdd) - static) / spare)))
+    return float(np.sqrt(need))

@@ -1,0 +1,312 @@
+"""Scenario files: what to simulate, validated before anything runs.
+
+A scenario names an arm and an object model file (paths relative to the
+scenario file), places them, and sets the co-simulation, controller,
+Octograsp sequence and inverse-convex-hull options.  Unknown keys are
+rejected; every problem is reported at once, one line each, naming the
+file, the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Literal, Optional, Union
+
+from pydantic import (
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    PrivateAttr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from ..errors import ScenarioError
+from .validation import StrictModel as _Strict
+from .validation import load_yaml_model
+
+__all__ = [
+    "Scenario",
+    "SequenceConfig",
+    "ControllerConfig",
+    "DetectionConfig",
+    "HullConfig",
+    "SimulationConfig",
+    "load_scenario",
+    "scenario_schema",
+    "schema_cli",
+]
+
+Pose = tuple[float, float, float]
+
+
+class SimulationConfig(_Strict):
+    """How the arm and object FMUs are coupled and stepped."""
+
+    mode: Literal["gauss-seidel", "jacobi", "model-exchange", "direct"] = Field(
+        "gauss-seidel", description="coupling: co-simulation Gauss-Seidel or Jacobi, one ODE of ME FMUs, "
+                                    "or 'direct' (no FMUs: the CasADi models integrated in-process)")
+    order: tuple[Literal["arm", "object"], Literal["arm", "object"]] = Field(
+        ("arm", "object"), description="Gauss-Seidel order of the two FMUs")
+    fmi_version: Literal[2, 3] = Field(2, description="FMI version of the FMUs built")
+    step: PositiveFloat = Field(0.001, le=0.01, description="communication and control step, s")
+    max_time: PositiveFloat = Field(600.0, description="simulated time after which the run is stopped, s")
+    record_every: PositiveInt = Field(10, description="trajectory.csv keeps every this many steps")
+    me_rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="model-exchange mode: solver relative tolerance")
+
+    @model_validator(mode="after")
+    def _order_distinct(self):
+        if self.order[0] == self.order[1]:
+            raise ValueError(f"order must name arm and object once each, got {list(self.order)}")
+        return self
+
+
+class DetectionConfig(_Strict):
+    """Contact detection (paper Section 2.1).
+
+    ``method: reference_model`` (the paper's) compares the measured angles
+    with a free-running reference model of the controlled arm; errors and
+    thresholds are in rad.  ``method: momentum_observer`` estimates the
+    external joint torques from the measured state and the joint torque
+    sensors (:mod:`octocosim.controller.momentum_observer`); errors and thresholds are in N.m.
+    Either way a contact is declared when a moving joint's error exceeds
+    ``threshold``.  With ``threshold: auto`` it is ``margin`` times the
+    largest error seen in a free-motion calibration sweep, plus ``floor``.
+    """
+
+    method: Literal["reference_model", "momentum_observer"] = Field(
+        "reference_model", description="what the errors compare: angles against a free model (rad) or "
+                                       "estimated external joint torques (N.m)")
+    threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad or N.m (see method), or 'auto'")
+    margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
+    floor: NonNegativeFloat = Field(0.0001, description="added to the auto threshold, rad or N.m (see method)")
+    hold_steps: PositiveInt = Field(2, description="consecutive steps over threshold before a contact counts")
+    observer_gain: PositiveFloat = Field(100.0, description="momentum observer bandwidth, 1/s")
+    calibration_time: PositiveFloat = Field(
+        600.0, description="longest free-motion calibration (auto threshold), s of simulated time; joints whose "
+                           "sweep it does not reach keep the floor alone (summary: calibrated_joints)")
+
+    @property
+    def unit(self) -> str:
+        return "rad" if self.method == "reference_model" else "N.m"
+
+
+class ControllerConfig(_Strict):
+    """Feed-forward RNE, joint-based impedance and torque PID (paper Sections 2, 5)."""
+
+    tip_stiffness: PositiveFloat = Field(20.0, description="equivalent stiffness at the arm tip, N/m")
+    damping_ratio: PositiveFloat = Field(1.0, description="impedance damping ratio")
+    torque_kp: NonNegativeFloat = Field(10.0, description="torque PID proportional gain, 1")
+    torque_ki: NonNegativeFloat = Field(1000.0, description="torque PID integral gain, 1/s")
+    torque_kd: NonNegativeFloat = Field(0.0, description="torque PID derivative gain, s")
+    feed_forward: bool = Field(True, description="add the RNE computed torque of the reference")
+    damping_inertia: Literal["held", "free"] = Field(
+        "held", description="inertia the damping is sized for: others held (diagonal of M) or free (1/(M^-1)_jj)")
+
+
+class SequenceConfig(_Strict):
+    """The Octograsp sequence: attempts, back amount, base positions (paper Section 2.1)."""
+
+    positions: PositiveInt = Field(2, le=16, description="number of base positions")
+    position_angle: float = Field(math.pi, description="rotation between base positions about the object estimate, rad")
+    attempts_per_position: PositiveInt = Field(4, le=20)
+    back_amount: NonNegativeFloat = Field(0.1, description="base-joint restriction per attempt, rad")
+    joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
+    tip_speed: Optional[PositiveFloat] = Field(
+        None, description="largest speed of the straight arm's tip in a sweep, m/s: slows the proximal joints, "
+                          "whose sweeps swing the whole arm into the object (default: joint_speed for every joint)")
+    ramp_time: PositiveFloat = Field(0.05, description="time to reach joint_speed, s")
+    settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
+    approach_ratio: Optional[float] = Field(
+        None, gt=0.0, le=1.0, description="after a contact stop and its settle, the joint sweeps again at this "
+                                          "fraction of its sweep speed to touch the object gently (default: no "
+                                          "second approach)")
+    hold_preload: float = Field(
+        1.0, ge=0.0, le=1.0, description="after a contact stop and its settle, the held joints are re-referenced "
+                                         "keeping this fraction of their spring deflection: 1 keeps the "
+                                         "references (the paper's stop), 0 holds them where they settled")
+    unwind: Literal["together", "reverse"] = Field(
+        "together", description="after an attempt, all joints straighten at once ('together') or one at a "
+                                "time from the tip back ('reverse', retracing the sweeps so a wrapped arm does "
+                                "not drag the object)")
+    unwind_speed: Optional[PositiveFloat] = Field(None, le=3.0, description="peak speed of the unwind "
+                                                                          "moves, rad/s (default joint_speed)")
+    torque_budget: float = Field(0.5, gt=0.0, le=1.0,
+                                 description="fraction of each motor's torque limit a straighten or unwind move "
+                                             "may ask for (its duration is stretched to fit)")
+    initial_amplitude: NonNegativeFloat = Field(0.3, le=1.5, description="random initial joint angles in [-a, 0], rad")
+    sweep_limit: Optional[float] = Field(None, description="largest angle a joint sweeps to, rad (default: q_max)")
+    base_clearance: NonNegativeFloat = Field(0.04, description="least gap between the straight arm at a new base "
+                                                               "position and the object's current model, m")
+    base_position_error: Pose = Field((0.0, 0.0, 0.0), description="injected error of each repositioning (x, y, heading)")
+    seed: int = Field(1, description="random seed of the initial configurations")
+
+
+class HullConfig(_Strict):
+    """Inverse convex hull of the discretised arm configurations (paper Section 3).
+
+    ``configurations: end`` models the object from each attempt's end
+    configuration, the arm the paper's figures draw.  ``contacts`` adds the
+    arm as it stood at every detected contact, where the detector stopped a
+    joint: the links lie where they touched, before later sweeps pushed them
+    off again (see :func:`octocosim.grasp.reconstruction.reconstruct`).
+    """
+
+    a_exp: Union[PositiveFloat, Literal["auto"]] = Field(0.05, description="distance inversion exponent")
+    points_per_link: PositiveInt = Field(100, le=10000)
+    configurations: Literal["end", "contacts"] = Field(
+        "end", description="arm configurations the model is built from: each attempt's end configuration, "
+                           "or those and the configuration at every detected contact")
+
+
+class Scenario(_Strict):
+    """A whole experiment.  Load with :func:`load_scenario`."""
+
+    name: str = Field(..., min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    arm: Path = Field(..., description="arm model file, relative to the scenario file")
+    object: Path = Field(..., description="object model file, relative to the scenario file")
+    base_pose: Pose = Field((0.0, 0.0, 0.0), description="first base position (x m, y m, heading rad)")
+    object_pose: Pose = Field(..., description="object's initial pose (x m, y m, heading rad)")
+    simulation: SimulationConfig = SimulationConfig()
+    controller: ControllerConfig = ControllerConfig()
+    detection: DetectionConfig = DetectionConfig()
+    sequence: SequenceConfig = SequenceConfig()
+    hull: HullConfig = HullConfig()
+    _source: Optional[Path] = PrivateAttr(None)
+
+    @field_validator("base_pose", "object_pose")
+    @classmethod
+    def _finite_pose(cls, v):
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError("pose values must be finite numbers")
+        return v
+
+    @model_validator(mode="after")
+    def _files_exist(self, info: ValidationInfo):
+        path = (info.context or {}).get("path")
+        self._source = Path(path) if path else None
+        base = self.base_dir
+        for k in ("arm", "object"):
+            if not (base / getattr(self, k)).is_file():
+                raise ValueError(f"{k} file {str(getattr(self, k))!r} not found (paths are relative to {base})")
+        return self
+
+    @property
+    def source(self) -> Optional[Path]:
+        """The file this scenario was loaded from, if any."""
+        return self._source
+
+    @property
+    def base_dir(self) -> Path:
+        return self._source.parent if self._source else Path(".")
+
+    def resolve(self, field: str) -> Path:
+        """Absolute path of the ``arm`` or ``object`` file."""
+        return (self.base_dir / getattr(self, field)).resolve()
+
+    def with_changes(self, **overrides) -> "Scenario":
+        """A re-validated copy with dotted-key `overrides` applied."""
+        data = _merge(self.model_dump(mode="json"), _nest(overrides))
+        return _validate(data, self._source)
+
+
+def _nest(overrides: dict) -> dict:
+    nested: dict = {}
+    for key, value in overrides.items():
+        node = nested
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return nested
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _validate(data: dict, source: Optional[Path]) -> Scenario:
+    import pydantic
+
+    from .validation import format_validation_errors
+
+    try:
+        return Scenario.model_validate(data, context={"path": str(source) if source else None})
+    except pydantic.ValidationError as e:
+        raise ScenarioError(format_validation_errors(source or "<scenario>", e)) from None
+
+
+def load_scenario(path, overrides: dict | None = None) -> Scenario:
+    """Load and validate a scenario file.
+
+    Parameters
+    ----------
+    path : path-like
+        Scenario YAML file.
+    overrides : dict, optional
+        Fields replaced before validation; dotted keys reach into sections,
+        e.g. ``{"sequence.attempts_per_position": 1}``.
+
+    Raises
+    ------
+    ScenarioError
+        Listing every problem, one line each.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "arm.yaml").write_text("x: 1"); _ = (d / "obj.yaml").write_text("x: 1")
+    >>> _ = (d / "s.yaml").write_text("name: s\\narm: arm.yaml\\nobject: obj.yaml\\n"
+    ...                               "object_pose: [0.2, 0.1, 0]\\nsequence: {back_amount: -1}\\n")
+    >>> try:
+    ...     load_scenario(d / "s.yaml")
+    ... except ScenarioError as e:
+    ...     print(str(e).split(": ", 1)[1])
+    sequence.back_amount: got -1: Input should be greater than or equal to 0
+    """
+    scenario = load_yaml_model(path, Scenario, error=ScenarioError)
+    if overrides:
+        scenario = scenario.with_changes(**overrides)
+    return scenario
+
+
+def scenario_schema() -> dict:
+    """JSON Schema of scenario files, for editors.
+
+    Examples
+    --------
+    >>> s = scenario_schema()
+    >>> s["additionalProperties"], "sequence" in s["properties"]
+    (False, True)
+    """
+    schema = Scenario.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "octocosim scenario"
+    return schema
+
+
+def schema_cli(args) -> int:
+    """``octocosim schema``: print or write the JSON Schema."""
+    text = json.dumps(scenario_schema(), indent=2) + "\n"
+    if args.output:
+        from .atomic import atomic_write
+
+        with atomic_write(args.output) as f:
+            f.write(text)
+        print(f"wrote {args.output}")
+    else:
+        sys.stdout.write(text)
+    return 0

@@ -1,0 +1,229 @@
+"""Contact detection: a detector signal per method, and the threshold test on it.
+
+The detector sees only what the arm's own sensors give.  Each detection
+method turns the measured joint angles, rates and torque sensors into one
+error per joint, positive where a joint is held back in its positive
+direction, behind the :class:`DetectorSignal` protocol:
+
+* :class:`ModelSignal` (``detection.method: reference_model``, the paper's,
+  Section 2.1): the free-running reference model's angles minus the
+  measured angles, rad;
+* :class:`ObserverSignal` (``momentum_observer``): minus the change of the
+  external joint torques the generalised-momentum observer estimates since
+  the sweep began, N.m.
+
+:class:`ContactDetector` declares a contact when the sweeping joint's
+error, or a distal joint's, stays over its threshold.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Protocol
+
+import numpy as np
+
+__all__ = ["ContactDetector", "DetectorSignal", "ModelSignal", "ObserverSignal", "detector_signal"]
+
+
+class DetectorSignal(Protocol):
+    """What the control period asks of a detection method's signal.
+
+    ``reset`` when the arm is (re)placed untouched at a measured state;
+    ``measure`` once a period before the sequence, giving the errors (or
+    None while there is no prediction); ``restart`` when a joint begins to
+    sweep; ``advance`` after the controller, with the references of the
+    period; ``recorded`` gives the trajectory's detection columns.
+    """
+
+    unit: str
+
+    def reset(self, q, qd, tau) -> None: ...
+
+    def measure(self, q, qd, tau) -> Optional[np.ndarray]: ...
+
+    def restart(self, q, qd, tau, controller_state) -> None: ...
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None: ...
+
+    def recorded(self, q) -> np.ndarray: ...
+
+
+class ModelSignal:
+    """The detector's errors by model reference: predicted minus measured angles (rad).
+
+    The reference model restarts from the measured state at each sweep and
+    predicts only while a joint sweeps.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm whose controlled free motion the model predicts.
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The controller's gains.
+    dt : float
+        Control period, s.
+    feed_forward : bool
+        The controller adds the computed torque of the reference.
+    """
+
+    unit = "rad"
+    column = "q_model"
+
+    def __init__(self, arm, gains, dt: float, feed_forward: bool):
+        from ..controller.reference_model import ReferenceModel
+
+        self.model = ReferenceModel(arm, gains, dt, feed_forward=feed_forward)
+        self._q_model = None
+
+    def reset(self, q, qd, tau) -> None:
+        """The arm was (re)placed, untouched, at the measured state."""
+        self._q_model = None
+
+    def measure(self, q, qd, tau):
+        """The errors at this period (None while the model has no prediction)."""
+        return None if self._q_model is None else self._q_model - q
+
+    def restart(self, q, qd, tau, controller_state) -> None:
+        """A sweep begins: the model takes the measured state."""
+        self.model.sync(q, qd, tau, controller_state)
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        """After the controller: predict the next period, only while a joint sweeps."""
+        self._q_model = self.model.step(q_ref, qd_ref, qdd_ref) if sweeping else None
+
+    def recorded(self, q) -> np.ndarray:
+        """The trajectory's detection columns: the model's angles (the measured ones when idle)."""
+        return q if self._q_model is None else self._q_model.copy()
+
+
+class ObserverSignal:
+    """The detector's errors by momentum observer (N.m).
+
+    Minus the change of the estimated external joint torques since the
+    sweep began, so contacts that were already pressing when it began do
+    not count again.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm whose momentum the observer tracks.
+    dt : float
+        Control period, s.
+    gain : float
+        Observer bandwidth, 1/s.
+    """
+
+    unit = "N.m"
+    column = "tau_ext"
+
+    def __init__(self, arm, dt: float, gain: float):
+        from ..controller.momentum_observer import MomentumObserver
+
+        self.observer = MomentumObserver(arm, dt, gain)
+        self._base = np.zeros(arm.n)
+
+    def reset(self, q, qd, tau) -> None:
+        self.observer.reset(q, qd, tau)
+        self._base = self.observer.r.copy()
+
+    def measure(self, q, qd, tau):
+        return self._base - self.observer.update(q, qd, tau)
+
+    def restart(self, q, qd, tau, controller_state) -> None:
+        self._base = self.observer.r.copy()
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        pass  # the observer only reads measurements
+
+    def recorded(self, q) -> np.ndarray:
+        return self.observer.r.copy()
+
+
+def detector_signal(method: str, arm, gains, dt: float, feed_forward: bool, observer_gain: float) -> DetectorSignal:
+    """The signal of detection `method` (``'reference_model'`` or ``'momentum_observer'``).
+
+    Parameters
+    ----------
+    method : {'reference_model', 'momentum_observer'}
+        The scenario's ``detection.method``.
+    arm : octocosim.physics.arm.Arm
+        The arm.
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The controller's gains (the reference model runs the same law).
+    dt : float
+        Control period, s.
+    feed_forward : bool
+        The controller adds the computed torque of the reference.
+    observer_gain : float
+        Momentum observer bandwidth, 1/s.
+    """
+    if method == "reference_model":
+        return ModelSignal(arm, gains, dt, feed_forward)
+    if method == "momentum_observer":
+        return ObserverSignal(arm, dt, observer_gain)
+    raise ValueError(f"detection method {method!r}: expected 'reference_model' or 'momentum_observer'")
+
+
+class ContactDetector:
+    """The threshold test on a detector signal (paper Section 2.1).
+
+    With the model reference, the errors are the reference model's angles
+    (the controlled arm's free response) minus the measured angles; with the
+    momentum observer, minus the change of the external joint torques.
+    While joint j sweeps, a contact on any link it moves (j to the
+    tip) holds joint j back, or bends the compliant joints beyond it, so the
+    detector watches joint j's error in the direction of the sweep (a
+    positive lag) and the magnitude of the errors of the joints beyond it.
+    When the largest of these, each divided by its joint's threshold,
+    stays above 1 for ``hold_steps`` consecutive control steps, contact is
+    declared.
+
+    Parameters
+    ----------
+    thresholds : array
+        One threshold per joint, in the signal's unit.
+    hold_steps : int
+        Consecutive periods over threshold before a contact counts.
+
+    Examples
+    --------
+    >>> d = ContactDetector(np.array([0.01, 0.01]), hold_steps=2)
+    >>> [d.update(0, np.array([0.02, 0.0])) for _ in range(3)]
+    [False, True, True]
+    >>> d.reset(); d.update(0, np.array([-0.05, 0.0])), d.update(0, np.array([-0.05, 0.0]))  # ahead: no contact
+    (False, False)
+    >>> d.reset(); d.update(0, np.array([0.0, -0.03])), d.update(0, np.array([0.0, -0.03]))  # a distal joint bent
+    (False, True)
+    """
+
+    def __init__(self, thresholds: np.ndarray, hold_steps: int = 3):
+        self.thresholds = np.asarray(thresholds, dtype=float)
+        self.hold_steps = int(hold_steps)
+        self._count = 0
+        self.level = 0.0
+
+    def reset(self) -> None:
+        self._count = 0
+
+    def update(self, joint: int, errors: np.ndarray) -> bool:
+        """Feed all joints' errors, the moving (0-based) joint's signed so that a lag is positive.
+
+        Parameters
+        ----------
+        joint : int
+            The sweeping joint, 0-based.
+        errors : array
+            One error per joint.
+
+        Returns
+        -------
+        bool
+            True once contact is declared.
+        """
+        self.level = float(max(errors[joint] / self.thresholds[joint],
+                               np.max(np.abs(errors[joint + 1:]) / self.thresholds[joint + 1:], initial=0.0)))
+        if self.level > 1.0:
+            self._count += 1
+        else:
+            self._count = 0
+        return self._count >= self.hold_steps

@@ -1,0 +1,65 @@
+"""The C compiler: finding it and building shared libraries with it.
+
+octocosim compiles C that CasADi generates (fast numeric calls, FMU
+binaries), so it needs a C compiler at run time; a missing or failing one is
+a :class:`~octocosim.errors.CompilerError` with a one-line reason.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from functools import lru_cache
+from pathlib import Path
+from typing import Iterable
+
+from ..errors import CompilerError
+
+__all__ = ["find_c_compiler", "compile_shared_library"]
+
+
+@lru_cache(maxsize=None)
+def find_c_compiler() -> str:
+    """Path of the C compiler to use (``$CC``, else ``cc``, ``gcc``, ``clang``).
+
+    Raises
+    ------
+    CompilerError
+        If none is found on ``PATH``.
+    """
+    candidates = [os.environ["CC"]] if os.environ.get("CC") else []
+    candidates += ["cc", "gcc", "clang"]
+    for name in candidates:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise CompilerError(
+        "no C compiler found: octocosim compiles generated C code; install gcc or clang "
+        "(e.g. 'apt-get install gcc') or set CC to a compiler's path"
+    )
+
+
+def compile_shared_library(sources: list[Path], output: Path, include_dirs: Iterable[Path] = (),
+                           defines: Iterable[str] = (), opt: str = "-O2") -> Path:
+    """Compile C `sources` into the shared library `output`.
+
+    Raises
+    ------
+    CompilerError
+        If no compiler is found or compilation fails (with the compiler's
+        first error lines).
+    """
+    cc = find_c_compiler()
+    ext_flags = ["-shared", "-fPIC"] if sys.platform != "darwin" else ["-dynamiclib"]
+    cmd = [cc, opt, *ext_flags, "-o", str(output)]
+    cmd += [f"-I{d}" for d in include_dirs]
+    cmd += [f"-D{d}" for d in defines]
+    cmd += [str(s) for s in sources]
+    cmd += ["-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        head = "\n".join(proc.stderr.strip().splitlines()[:15])
+        raise CompilerError(f"compiling {', '.join(s.name for s in sources)} failed:\n{head}")
+    return output

@@ -1,0 +1,91 @@
+"""Recording each attempt's end configuration and rebuilding the object's model after it.
+
+When the sequence reports an attempt done, :class:`AttemptRecorder` keeps
+what the arm knows -- its joint angles, the chain seen from the base it
+believes it has, and the arm as it stood at each contact the attempt
+detected -- and the truth beside it for scoring; then it rebuilds the model
+of the object from every attempt so far (:func:`~octocosim.grasp.reconstruction.reconstruct`)
+and scores it against the object's initial and current poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import OctocosimError
+from ..grasp.sequence import Event
+
+__all__ = ["AttemptRecorder"]
+
+
+class AttemptRecorder:
+    """Observer of the control loop that records attempts and reconstructions.
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm, the object and their layouts.
+    true_initial : shapely.Polygon
+        The object at its initial pose (for scoring only).
+
+    Attributes
+    ----------
+    attempts : list of dict
+        Per attempt: ``position``, ``attempt`` (1-based), ``t``, ``base_pose``
+        (believed), ``q``, ``points`` (chain seen from the believed base),
+        ``true_points`` and ``contact_points`` (the chain at each detected contact).
+    reconstructions : list of dict
+        After each attempt: ``polygon``, ``origin``, ``a_exp``,
+        ``area_error_initial``, ``area_error_final``, or ``error``.
+    base : tuple
+        The base pose the arm believes it has at the current position; set by the run.
+    """
+
+    def __init__(self, scene, true_initial):
+        self.scene = scene
+        self.true_initial = true_initial
+        self.attempts: list[dict] = []
+        self.reconstructions: list[dict] = []
+        self.base = tuple(scene.scenario.base_pose)
+
+    def observe(self, p, loop) -> None:
+        if p.event == Event.ATTEMPT_DONE:
+            self.record(p.t, loop.sequence, p.arm_outputs, p.object_outputs)
+
+    def record(self, t: float, sequence, arm_out: np.ndarray, obj_out: np.ndarray) -> None:
+        """Record the attempt `sequence` has just finished, and rebuild the model."""
+        from ..grasp.metrics import area_error
+        from ..grasp.reconstruction import reconstruct
+
+        scene = self.scene
+        position, attempt, base = sequence.position, sequence.attempt, self.base
+        true_pts = scene.arm_layout.points_of(arm_out).copy()
+        q = arm_out[scene.arm_layout.q].copy()
+        # What the arm knows: its joint angles and where it believes its base is.
+        pts = np.asarray(scene.arm.link_points(q, base_pose=tuple(base)), dtype=float)
+        # The arm as it stood at each contact this attempt detected, seen from the same believed base.
+        touched = [np.asarray(scene.arm.link_points(np.asarray(d.q), base_pose=tuple(base)), dtype=float).tolist()
+                   for d in sequence.detections if (d.position, d.attempt) == (position, attempt)]
+        self.attempts.append({"position": position + 1, "attempt": attempt + 1, "t": t,
+                              "base_pose": [float(b) for b in base], "q": q.tolist(), "points": pts.tolist(),
+                              "true_points": true_pts.tolist(), "contact_points": touched})
+        hull = scene.scenario.hull
+        contacts = ([np.array(c) for a in self.attempts for c in a["contact_points"]]
+                    if hull.configurations == "contacts" else [])
+        try:
+            res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
+                              radius=scene.radius, contacts=contacts)
+        except OctocosimError as e:
+            self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
+            return
+        final = scene.object_spec.polygon(obj_out[scene.object_layout.pose])
+        self.reconstructions.append({
+            "after_attempt": len(self.attempts), "position": position + 1, "t": t, "polygon": res.polygon,
+            "origin": res.origin.tolist(), "a_exp": res.a_exp,
+            "area_error_initial": area_error(res.polygon, self.true_initial),
+            "area_error_final": area_error(res.polygon, final)})
+
+    def latest_model(self):
+        """The newest reconstruction's polygon, or None."""
+        recs = [r for r in self.reconstructions if "polygon" in r]
+        return recs[-1]["polygon"] if recs else None

@@ -1,0 +1,210 @@
+"""Observers of the control loop: the trajectory, the ground truth, progress, and calibration.
+
+Each is handed every :class:`~octocosim.run.loop.Period` and keeps what it
+needs; the loop itself does none of this.  The attempts are recorded by
+:class:`~octocosim.run.attempts.AttemptRecorder`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from ..grasp.sequence import Event, Phase
+from ..physics.signals import block
+from .recording import ChunkedTable
+
+__all__ = ["TrajectoryRecorder", "GroundTruthRecorder", "GroundTruth", "Progress", "WorstFreeMotionError",
+           "trajectory_columns"]
+
+
+def trajectory_columns(n: int, detection_column: str) -> list[str]:
+    """The columns of ``trajectory.csv`` for an `n`-joint arm, in order.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    detection_column : str
+        Stem of the detector signal's columns (``q_model`` or ``tau_ext``).
+
+    Examples
+    --------
+    >>> trajectory_columns(1, "q_model")
+    ['t', 'q1', 'qd1', 'tau1', 'tau_cmd1', 'q_ref1', 'object_x', 'object_y', 'object_heading', 'contact1', 'q_model1']
+    """
+    joints = range(1, n + 1)
+    cols = ["t"]
+    for stem in ("q", "qd", "tau", "tau_cmd", "q_ref"):
+        cols += [f"{stem}{i}" for i in joints]
+    cols += ["object_x", "object_y", "object_heading"]
+    cols += [f"contact{i}" for i in joints]
+    return cols + [f"{detection_column}{i}" for i in joints]
+
+
+class TrajectoryRecorder:
+    """Every `every`-th period: time, joint states and torques, commands, references, object pose,
+    contact flags and the detector signal's columns (:func:`trajectory_columns`).
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        For the object's signal layout.
+    detection_column : str
+        Stem of the detector signal's columns.
+    every : int
+        Record one period in this many (``simulation.record_every``).
+    """
+
+    def __init__(self, scene, detection_column: str, every: int):
+        cols = trajectory_columns(scene.n, detection_column)
+        self.table = ChunkedTable(cols, chunk=4096, spill=True)
+        self.every = int(every)
+        self._count = 0
+        joints = range(1, scene.n + 1)
+
+        def per_joint(stem):
+            return block(cols, [f"{stem}{i}" for i in joints])
+
+        self._slots = [per_joint(s) for s in ("q", "qd", "tau", "tau_cmd", "q_ref")]
+        self._pose = block(cols, ["object_x", "object_y", "object_heading"])
+        self._contact, self._signal = per_joint("contact"), per_joint(detection_column)
+        self._lay = scene.object_layout
+
+    def observe(self, p, loop) -> None:
+        if self._count % self.every == 0:
+            row = self.table.next_row()
+            row[0] = p.t
+            for slot, v in zip(self._slots, (p.q, p.qd, p.tau, p.cmd, p.q_ref)):
+                row[slot] = v
+            y = p.object_outputs
+            row[self._pose] = y[self._lay.pose]
+            row[self._contact] = y[self._lay.in_contact]
+            row[self._signal] = loop.signal.recorded(p.q)
+        self._count += 1
+
+
+class GroundTruth:
+    """The object model's contact truth per period, for scoring detection only.
+
+    Attributes
+    ----------
+    t : ndarray, shape (steps,)
+        Time of each period.
+    joint : ndarray of int, shape (steps,)
+        The sweeping joint (0-based, -1 if none).
+    loaded : ndarray of bool, shape (steps,)
+        The true contact torque about the sweeping joint reached its threshold.
+    flags : ndarray of bool, shape (steps, n)
+        Each link truly touches the object.
+    """
+
+    def __init__(self, t, joint, loaded, flags):
+        self.t, self.joint, self.loaded, self.flags = t, joint, loaded, flags
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+class GroundTruthRecorder:
+    """Every period: the sweeping joint, whether the true contact loads it, and every link's contact flag.
+
+    It reads the object model's forces, which the sequence never sees; a
+    contact torque about the sweeping joint counts as *loaded* from the
+    level the detector's threshold corresponds to (``loaded_torque``, N.m).
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        For the signal layouts.
+    loaded_torque : array
+        Per joint, the contact torque the detector should see.
+    """
+
+    def __init__(self, scene, loaded_torque: np.ndarray):
+        self._alay, self._olay, self._n = scene.arm_layout, scene.object_layout, scene.n
+        self.loaded_torque = np.asarray(loaded_torque, dtype=float)
+        self._t = ChunkedTable(["t"])
+        self._marks = ChunkedTable(["joint", "loaded"], dtype=np.int16)
+        self._flags = ChunkedTable([f"contact{i + 1}" for i in range(scene.n)], dtype=bool)
+
+    def loaded(self, j: int, arm_out: np.ndarray, obj_out: np.ndarray) -> bool:
+        """True if the contact torque about joint `j` (0-based) reaches its loaded level."""
+        if j < 0:
+            return False
+        f = self._olay.forces_of(obj_out)[j:]
+        r = self._olay.points_of(obj_out)[j:] - self._alay.joint_point(arm_out, j)
+        torque = float(np.sum(r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]))
+        return abs(torque) >= self.loaded_torque[j]
+
+    def observe(self, p, loop) -> None:
+        self._t.next_row()[0] = p.t
+        marks = self._marks.next_row()
+        marks[0] = p.joint
+        marks[1] = self.loaded(p.joint, p.arm_outputs, p.object_outputs)
+        self._flags.next_row()[:] = p.object_outputs[self._olay.in_contact] != 0.0
+
+    def table(self) -> GroundTruth:
+        """Everything recorded, joined once."""
+        marks = self._marks.to_array()
+        return GroundTruth(self._t.column("t"), marks[:, 0].astype(int), marks[:, 1] != 0, self._flags.to_array())
+
+
+class Progress:
+    """Progress lines on stderr: each sweep as it starts, each attempt as it is recorded.
+
+    Parameters
+    ----------
+    positions, attempts : int
+        The sequence's base positions and attempts per position.
+    attempts_recorder : octocosim.run.attempts.AttemptRecorder
+        Whose latest reconstruction each attempt line reports.
+    stream : file, optional
+        Where the lines go (default stderr).
+    """
+
+    def __init__(self, positions: int, attempts: int, attempts_recorder, stream=None):
+        self.positions, self.attempts = positions, attempts
+        self.recorder = attempts_recorder
+        self.stream = stream
+        self._last = None
+
+    def say(self, text: str) -> None:
+        print(text, file=self.stream or sys.stderr, flush=True)
+
+    def observe(self, p, loop) -> None:
+        seq = loop.sequence
+        if p.event == Event.ATTEMPT_DONE:
+            rec = self.recorder.reconstructions[-1] if self.recorder.reconstructions else {}
+            if "area_error_initial" in rec:
+                self.say(f"t={p.t:8.3f} s  attempt {len(self.recorder.attempts)} recorded: area error "
+                         f"{rec['area_error_initial']:.1f} % (initial pose)")
+        elif p.event == Event.POSITION_DONE:
+            self.say(f"t={p.t:8.3f} s  position {seq.position + 1} done")
+        key = (p.phase, p.joint, seq.attempt)
+        if key != self._last:
+            self._last = key
+            if p.phase == Phase.SWEEP:
+                self.say(f"t={p.t:8.3f} s  position {seq.position + 1}/{self.positions}  "
+                         f"attempt {seq.attempt + 1}/{self.attempts}  joint {p.joint + 1} sweeping")
+
+
+class WorstFreeMotionError:
+    """Calibration: the largest detector error each joint shows while it, or a joint before it, sweeps freely.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    """
+
+    def __init__(self, n: int):
+        self.worst = np.zeros(n)
+        self.reached = -1  # the furthest joint (0-based) whose sweep the calibration saw
+
+    def observe(self, p, loop) -> None:
+        j = p.joint
+        if j >= 0 and p.errors is not None and p.event != Event.SWEEP_STARTED:
+            self.worst[j:] = np.maximum(self.worst[j:], np.abs(p.errors[j:]))
+            self.reached = max(self.reached, j)

@@ -1,0 +1,5 @@
+"""Stage 9, studies over many runs or shapes: the paper's hull studies and parameter sweeps.
+
+Modules: :mod:`.shapes` (test shapes), :mod:`.hull_studies` (``octocosim
+study``), :mod:`.sweep` (``octocosim sweep`` on Dask).
+"""
