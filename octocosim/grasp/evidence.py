@@ -1,0 +1,485 @@
+"""Touch evidence: the free space the arm swept and the contacts it made.
+
+Every configuration the arm passed through is free space: its capsules
+cannot overlap the object.  Contacts are where the object's boundary is.
+:class:`Evidence` keeps both, per attempt (the object may be pushed between
+attempts, so each attempt's evidence is only valid at that attempt's object
+pose; :mod:`octocosim.grasp.shape_model` maps them into the object's frame).
+
+Free space is the union of the link capsules (``LineString.buffer(r)``),
+grown from proprioception alone.  It is kept cheap for long runs:
+
+* a configuration is only added when some chain point moved more than
+  ``min_motion * r`` since the last one kept (the capsules of the skipped
+  ones lie within that distance of kept ones, so skipping only loses free
+  space, which is the safe direction);
+* a chain of equal radii is buffered as one polyline (round joins and caps
+  make that exactly the union of its capsules) and chains are unioned in
+  batches with :func:`shapely.union_all`, each batch simplified with a
+  tolerance (default 0.05 mm) well under the contact margin and then
+  unioned into the accumulated free space (which therefore only grows);
+  about 0.5 ms of CPU per kept configuration of a 30-link arm;
+* capsules are shrunk by ``margin`` (default 0.5 mm) because a contact is
+  detected a few ms late and the link may press that far in; the buffer's
+  polygon is inscribed in the true capsule, which errs the same safe way.
+
+:func:`localise_contact` finds where along which link a single contact
+acts from the estimated external joint torques.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import GeometryError
+
+__all__ = ["Contact", "Evidence", "Localisation", "localise_contact"]
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact: a point on the object's boundary at time `t`.
+
+    Attributes
+    ----------
+    point : ndarray, shape (2,)
+        World position (m).
+    link : int
+        Link that carried it (1-based; 0 if unknown).
+    t : float
+        Time (s).
+    uncertainty : float
+        Radius (m) within which the true boundary point lies.
+    normal : ndarray, shape (2,) or None
+        The object's outward unit normal there (pointing at the arm), if known.
+    attempt : int
+        The attempt it belongs to.
+    """
+
+    point: np.ndarray
+    link: int
+    t: float
+    uncertainty: float
+    normal: np.ndarray | None
+    attempt: int
+
+
+class Evidence:
+    """Swept free space and contacts of an exploration, per attempt.
+
+    Parameters
+    ----------
+    margin : float
+        Capsules are shrunk by this much (m) before they count as free
+        space: the depth a link may press in before the contact is detected.
+    min_motion : float
+        A configuration is kept only when a chain point moved more than
+        ``min_motion`` times the smallest link radius since the last kept one.
+    batch : int
+        Capsule chains unioned at once.
+    simplify_tolerance : float
+        Douglas-Peucker tolerance (m) for each batch's union.
+    quad_segs : int
+        Segments per quarter circle of the capsules' round ends (8 keeps the
+        inscribed polygon within 0.2 % of r of the true capsule).
+
+    Examples
+    --------
+    >>> ev = Evidence(margin=0.0)
+    >>> ev.add_configuration([[0, 0], [0.1, 0], [0.2, 0]], 0.01, t=0.0)
+    True
+    >>> ev.add_configuration([[0, 0], [0.1, 0], [0.2, 0.0005]], 0.01, t=0.001)  # moved too little
+    False
+    >>> round(ev.free_space().area, 5)   # 0.2 x 0.02 plus the round caps
+    0.00431
+    >>> c = ev.add_contact([0.2, 0.02], link=2, t=0.001, uncertainty=0.001)
+    >>> ev.contact_points().tolist()
+    [[0.2, 0.02]]
+    """
+
+    def __init__(self, margin: float = 5e-4, min_motion: float = 0.25, batch: int = 256,
+                 simplify_tolerance: float = 5e-5, quad_segs: int = 8):
+        if not (margin >= 0 and min_motion >= 0 and batch >= 1 and simplify_tolerance >= 0 and quad_segs >= 1):
+            raise GeometryError("Evidence: margin, min_motion, simplify_tolerance must be >= 0, batch, quad_segs >= 1")
+        self.margin = float(margin)
+        self.min_motion = float(min_motion)
+        self.batch = int(batch)
+        self.simplify_tolerance = float(simplify_tolerance)
+        self.quad_segs = int(quad_segs)
+        self.contacts: list[Contact] = []
+        self.attempt = 0
+        self._free: dict[int, object] = {}      # attempt -> accumulated union
+        self._pending: dict[int, list] = {}     # attempt -> capsule chains not yet unioned
+        self._last: dict[int, np.ndarray] = {}  # attempt -> last kept chain
+        self._times: dict[int, list] = {}       # attempt -> times of kept configurations
+        self.n_offered = 0
+        self.n_kept = 0
+
+    # -- attempts -----------------------------------------------------------
+    def begin_attempt(self) -> int:
+        """Start a new attempt (the object may have moved); returns its index.
+
+        The first attempt is 0 and needs no call.
+        """
+        if self._free or self._pending or self.contacts:
+            self.attempt += 1
+        return self.attempt
+
+    @property
+    def attempts(self) -> list[int]:
+        """Attempt indices that hold any evidence, ascending."""
+        a = set(self._free) | set(self._pending) | {c.attempt for c in self.contacts}
+        return sorted(a)
+
+    # -- free space ---------------------------------------------------------
+    def add_configuration(self, chain_points, radius, t: float, attempt: int | None = None,
+                          force: bool = False) -> bool:
+        """Add one arm configuration to the swept free space.
+
+        Parameters
+        ----------
+        chain_points : array_like, shape (n+1, 2)
+            Base, joints and tip (``Arm.link_points(q)``).
+        radius : float or array_like, shape (n,)
+            Capsule radius of each link.
+        t : float
+            Time (s).
+        attempt : int, optional
+            Default the current attempt.
+        force : bool
+            Keep it even if the arm barely moved (e.g. the configuration at
+            a contact).
+
+        Returns
+        -------
+        bool
+            Whether it was kept.
+        """
+        pts = np.asarray(chain_points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+            raise GeometryError(f"chain_points: got shape {pts.shape}: expected finite (n+1, 2), n >= 1")
+        r = np.broadcast_to(np.asarray(radius, dtype=float), (len(pts) - 1,))
+        if not np.all(r > 0):
+            raise GeometryError("radius: must be > 0")
+        a = self.attempt if attempt is None else int(attempt)
+        self.n_offered += 1
+        last = self._last.get(a)
+        if (not force and last is not None and last.shape == pts.shape
+                and np.max(np.hypot(*(pts - last).T)) <= self.min_motion * float(r.min())):
+            return False
+        self._last[a] = pts.copy()
+        self._times.setdefault(a, []).append(float(t))
+        self._pending.setdefault(a, []).append(self._capsules(pts, r))
+        self.n_kept += 1
+        if len(self._pending[a]) >= self.batch:
+            self._flush(a)
+        return True
+
+    def _capsules(self, pts: np.ndarray, r: np.ndarray):
+        import shapely
+
+        rr = r - self.margin
+        if np.any(rr <= 0):
+            raise GeometryError(f"radius: {float(r.min())} is not larger than the margin {self.margin}")
+        if np.all(rr == rr[0]):
+            # one polyline: round joins/caps make it the union of its capsules
+            return shapely.buffer(shapely.linestrings(pts), float(rr[0]), quad_segs=self.quad_segs)
+        segs = shapely.linestrings(np.stack([pts[:-1], pts[1:]], axis=1))
+        return shapely.union_all(shapely.buffer(segs, rr, quad_segs=self.quad_segs))
+
+    def _flush(self, a: int) -> None:
+        import shapely
+
+        pend = self._pending.pop(a, [])
+        if not pend:
+            return
+        u = shapely.union_all(pend)
+        if self.simplify_tolerance > 0:
+            # Only the new batch is simplified: the accumulated free space
+            # then only ever grows, so a model carved from it only shrinks.
+            u = shapely.simplify(u, self.simplify_tolerance, preserve_topology=True)
+        acc = self._free.get(a)
+        self._free[a] = u if acc is None else shapely.union(acc, u)
+
+    def free_space(self, attempt: int | None = None):
+        """The swept free space (world frame) of one attempt, or of all.
+
+        Returns
+        -------
+        shapely geometry
+            A (Multi)Polygon, empty if nothing was swept.
+        """
+        import shapely
+        from shapely import Polygon
+
+        keys = list(set(self._free) | set(self._pending)) if attempt is None else [int(attempt)]
+        for a in keys:
+            self._flush(a)
+        parts = [self._free[a] for a in keys if a in self._free]
+        if not parts:
+            return Polygon()
+        return parts[0] if len(parts) == 1 else shapely.union_all(parts)
+
+    # -- contacts -----------------------------------------------------------
+    def add_contact(self, point, link: int, t: float, uncertainty: float, normal=None, configuration=None,
+                    attempt: int | None = None) -> Contact:
+        """Record a contact: a point of the object's boundary.
+
+        Parameters
+        ----------
+        point : array_like, shape (2,)
+            World position of the contact (on the link's surface).
+        link : int
+            Link carrying it (1-based; 0 if unknown).
+        t : float
+        uncertainty : float
+            Radius (m) within which the true boundary point lies (> 0).
+        normal : array_like, shape (2,), optional
+            The object's outward normal.  If omitted and `configuration` is
+            given, it is the direction from the point to the nearest point
+            of `link`'s centreline (the arm is outside the object).
+        configuration : array_like, shape (n+1, 2), optional
+            Chain points at the contact (only used for the normal).  Add it
+            to the free space too, with ``add_configuration(..., force=True)``:
+            that pressed-in capsule is what puts the model's boundary within
+            ``margin`` of the contact.
+        attempt : int, optional
+        """
+        p = np.asarray(point, dtype=float).reshape(-1)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise GeometryError(f"point: got {np.asarray(point).tolist()!r}: expected 2 finite coordinates")
+        if not (np.isfinite(uncertainty) and uncertainty > 0):
+            raise GeometryError(f"uncertainty: got {uncertainty!r}: must be > 0")
+        n = None
+        if normal is not None:
+            n = np.asarray(normal, dtype=float).reshape(2)
+            n = n / np.hypot(*n)
+        elif configuration is not None and link >= 1:
+            c = np.asarray(configuration, dtype=float)
+            a, b = c[link - 1], c[link]
+            d = b - a
+            s = np.clip(np.dot(p - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
+            v = a + s * d - p
+            if np.hypot(*v) > 0:
+                n = v / np.hypot(*v)
+        con = Contact(p, int(link), float(t), float(uncertainty), n, self.attempt if attempt is None else int(attempt))
+        self.contacts.append(con)
+        return con
+
+    def times(self, attempt: int | None = None) -> np.ndarray:
+        """Times of the kept configurations of one attempt (or all), in order of addition."""
+        keys = sorted(self._times) if attempt is None else [int(attempt)]
+        return np.array([t for a in keys for t in self._times.get(a, [])], dtype=float)
+
+    def contact_points(self, attempt: int | None = None) -> np.ndarray:
+        """(m, 2) contact positions of one attempt (or all), in insertion order."""
+        pts = [c.point for c in self.contacts if attempt is None or c.attempt == attempt]
+        return np.array(pts, dtype=float).reshape(-1, 2)
+
+    def contact_normals(self, attempt: int | None = None) -> np.ndarray:
+        """(m, 2) outward normals in the order of :meth:`contact_points`; NaN where unknown."""
+        nan = np.full(2, np.nan)
+        return np.array([nan if c.normal is None else c.normal for c in self.contacts
+                         if attempt is None or c.attempt == attempt], dtype=float).reshape(-1, 2)
+
+    def contact_uncertainties(self, attempt: int | None = None) -> np.ndarray:
+        """(m,) contact uncertainties, in the order of :meth:`contact_points`."""
+        return np.array([c.uncertainty for c in self.contacts if attempt is None or c.attempt == attempt], float)
+
+
+@dataclass(frozen=True)
+class Localisation:
+    """Result of :func:`localise_contact`; unpacks as ``(link, s, point, force, residual)``.
+
+    Attributes
+    ----------
+    link : int
+        Link carrying the contact (1-based).
+    s : float
+        Distance from the link's proximal joint along it (m), in ``[0, L]``.
+    point : ndarray, shape (2,)
+        World contact point on the link's surface (centreline offset by the
+        radius towards the side the force comes from).
+    force : ndarray, shape (2,)
+        World force on the arm (N).
+    residual : float
+        Weighted sum of squared torque residuals (chi-square, ~ n if the
+        model fits and `noise` is right).
+    s_std : float
+        Standard deviation of `s` (m) from the linearised fit.
+    determined : bool
+        False if `s` came from the prior (a contact on link 1).
+    """
+
+    link: int
+    s: float
+    point: np.ndarray
+    force: np.ndarray
+    residual: float
+    s_std: float
+    determined: bool
+
+    def __iter__(self):
+        return iter((self.link, self.s, self.point, self.force, self.residual))
+
+
+def _cross_rows(a: np.ndarray) -> np.ndarray:
+    """Rows [-a_y, a_x]: ``row @ f == a x f``."""
+    return np.column_stack([-a[:, 1], a[:, 0]])
+
+
+def _fit_link(pts, lengths, radii, k, tau, sigma, friction, s_prior):
+    """Fit a single contact on link k (1-based): (s, point, force, chi2, s_std, determined)."""
+    e = (pts[k] - pts[k - 1]) / lengths[k - 1]
+    nrm = np.array([-e[1], e[0]])
+    a = pts[k - 1] - pts[:k]                      # P_{k-1} - P_{j-1}, j = 1..k
+    A = np.column_stack([_cross_rows(a), np.ones(k)])  # unknowns (fx, fy, m)
+    b = tau[:k]
+    far = float(np.sum(tau[k:] ** 2))             # joints beyond k must see nothing
+    determined = k >= 2
+    if not determined:
+        # One equation m = tau_1: the force is not observable, so s is the
+        # prior and the force follows from a normal force at it.
+        s = float(np.clip(lengths[0] / 2 if s_prior is None else s_prior, 0, lengths[0]))
+        fn = tau[0] / s if s > 0 else 0.0
+        d = -radii[0] * np.sign(fn)
+        return (s, pts[0] + s * e + d * nrm, fn * nrm, far / sigma ** 2,
+                float(lengths[0] / np.sqrt(12.0)), False)
+    # Tangential force prior (friction): f.e ~ N(0, (mu |f_n|)^2); |f_n| is
+    # first taken from a frictionless fit, then from the fit itself.
+    sd_t = None
+    for _ in range(3):
+        w = 1e6 if sd_t is None else sigma / max(sd_t, 1e-12)
+        Aw = np.vstack([A / sigma, w / sigma * np.array([e[0], e[1], 0.0])])
+        bw = np.concatenate([b / sigma, [0.0]])
+        u, *_ = np.linalg.lstsq(Aw, bw, rcond=None)
+        fn = float(nrm @ u[:2])
+        sd_t = friction * abs(fn)
+    ft = float(e @ u[:2])
+    if fn == 0.0:  # no normal force: the point is not defined by the torques
+        return (lengths[k - 1] / 2, pts[k - 1] + lengths[k - 1] / 2 * e, u[:2], np.inf, np.inf, False)
+    d = -radii[k - 1] * np.sign(fn)
+    s = (u[2] + d * ft) / fn
+    # first-order spread: ds/df = (d e - s n) / f_n, ds/dm = 1 / f_n
+    grad = np.concatenate([(d * e - s * nrm) / fn, [1.0 / fn]])
+    s_std = float(np.sqrt(max(grad @ np.linalg.pinv(Aw.T @ Aw) @ grad, 0.0)))
+    f = u[:2]
+    if not 0.0 <= s <= lengths[k - 1]:
+        # Beyond the link's ends: pin the point at the nearer end, refit the force.
+        s = float(np.clip(s, 0.0, lengths[k - 1]))
+        p = pts[k - 1] + s * e + d * nrm
+        Aw = np.vstack([_cross_rows(p - pts[:k]) / sigma, w / sigma * e[None, :]])
+        f, *_ = np.linalg.lstsq(Aw, bw, rcond=None)
+        ft = float(e @ f)
+    p = pts[k - 1] + s * e + d * nrm
+    pred = _cross_rows(p - pts[:k]) @ f
+    chi2 = float(np.sum((b - pred) ** 2) / sigma ** 2 + far / sigma ** 2 + (ft / max(sd_t, 1e-12)) ** 2)
+    return s, p, f, chi2, s_std, True
+
+
+def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float = 1e-3, friction: float = 0.3,
+                     s_prior: float | None = None) -> Localisation | None:
+    """Which link carries a single contact, where along it, and its force.
+
+    A world force ``f`` on the arm at point ``p`` of link k gives
+    ``tau_j = (p - P_{j-1}) x f`` for joints ``j <= k`` and 0 beyond.  With
+    ``m = tau_k`` the moment about link k's own joint,
+    ``tau_j = (P_{k-1} - P_{j-1}) x f + m``: linear in ``(f, m)``, so each
+    candidate link is a closed-form least-squares problem (torques about
+    consecutive joints differ by the moment of the same force).  Then, with
+    ``f = f_n n + f_t e`` (link normal and direction) and the point on the
+    capsule's surface ``p = P_{k-1} + s e + d n`` (``d = -r sign f_n``, the
+    side the force comes from), ``m = s f_n - d f_t`` gives ``s``.
+
+    Conditioning.  The joints before k give ``k - 1`` equations for the two
+    force components and the last gives ``m``.  For ``k >= 3`` with the
+    joints ``P_0 .. P_{k-1}`` not collinear the force is determined by the
+    data.  Otherwise a *friction prior* closes it: the tangential force
+    ``f.e ~ N(0, (friction |f_n|)^2)``.  A contact on link 2 is resolved by
+    that prior alone (error ~ ``(f_t / f_n) tan(q_2) s`` if there is
+    friction) and degenerates when link 2 is perpendicular to link 1.  A
+    contact on link 1 gives one equation (the moment about the base): the
+    position is unobservable; `s_prior` (default mid-link) is returned with
+    ``s_std = L / sqrt(12)`` and ``determined=False``.  On a nearly
+    straight arm the force along it is poorly observed, and through the
+    capsule's radius (``m = s f_n - d f_t``) an error in ``f_t`` moves
+    ``s`` by ``r df_t / f_n``: this dominates on the 4-link arm (r = 25 mm).
+
+    Measured (torque noise 1e-3 N m, forces 1-5 N, ``|f_t| <= 0.1 f_n``,
+    contacts on links 3 and beyond): along-arm error median 0.4 mm, 95th
+    percentile 2 mm, worst 5.5 mm on the 4-link arm; 0.2, 1 and 3 mm on the
+    30-link arm.  At 3e-3 N m noise the 95th percentiles are 6 and 2.4 mm.
+
+    Which link: joints beyond the contact feel nothing, so the last joint
+    whose ``|tau|`` exceeds ``10 noise`` bounds it from below.  Every link
+    from there to the tip is fitted (the chi-square counts the torques
+    beyond it as residuals), and a more distal link replaces the best so far
+    only if its chi-square is lower by more than 4: near a shared joint both
+    fit, and the proximal one is kept.  No torque above ``4 noise``: no
+    contact.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    q : array_like, shape (n,)
+    tau_ext : array_like, shape (n,)
+        Estimated external joint torques (N m), e.g. the momentum observer's.
+    link_hint : int, optional
+        Only fit this link (1-based), e.g. the one the detector stopped.
+    noise : float
+        Standard deviation of `tau_ext` (N m).
+    friction : float
+        Prior spread of the tangential force relative to the normal force.
+    s_prior : float, optional
+        Position used when it is unobservable (link 1).
+
+    Returns
+    -------
+    Localisation or None
+        None if no joint torque exceeds the noise bound.
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> arm = example_arm(4)
+    >>> q = np.array([0.3, 0.4, 0.3, 0.2])
+    >>> P = arm.link_points(q)
+    >>> e = (P[3] - P[2]) / 0.1; n = np.array([-e[1], e[0]])
+    >>> p = P[2] + 0.06 * e + 0.02 * n            # on link 3's left surface
+    >>> f_ext = np.zeros((4, 4)); f_ext[2] = [*(-2.0 * n), *p]
+    >>> loc = localise_contact(arm, q, arm.generalized_force(q, f_ext))
+    >>> loc.link, round(loc.s, 4), loc.force.round(3).tolist() == (-2.0 * n).round(3).tolist()
+    (3, 0.06, True)
+    """
+    q = np.asarray(q, dtype=float)
+    tau = np.asarray(tau_ext, dtype=float).reshape(-1)
+    n = arm.n
+    if tau.shape != (n,) or q.shape != (n,):
+        raise GeometryError(f"q, tau_ext: expected {n} values each, got {q.shape} and {tau.shape}")
+    pts = np.asarray(arm.link_points(q), dtype=float)
+    lengths = arm.spec.link_array("length")
+    radii = arm.spec.link_array("radius")
+    if link_hint is not None:
+        if not 1 <= int(link_hint) <= n:
+            raise GeometryError(f"link_hint: got {link_hint!r}: must be in 1..{n}")
+        candidates = [int(link_hint)]
+    else:
+        if not np.any(np.abs(tau) > 4.0 * noise):
+            return None
+        # Every link from the last joint that surely felt the force (10
+        # sigma: no noise spike) on is a candidate; a lone 4-sigma spike
+        # beyond the contact must not decide it (30 joints see one in ~50
+        # contacts).
+        sure = np.flatnonzero(np.abs(tau) > 10.0 * noise)
+        candidates = list(range(int(sure[-1]) + 1 if len(sure) else 1, n + 1))
+    best = None
+    for k in candidates:
+        s, p, f, chi2, s_std, det = _fit_link(pts, lengths, radii, k, tau, float(noise), float(friction), s_prior)
+        # The next link only wins on clearly better evidence (chi-square
+        # lower by 4): near the shared joint both fit, and the lower link is
+        # the one whose last joint felt the torque.
+        if best is None or chi2 < best.residual - 4.0:
+            best = Localisation(k, float(s), np.asarray(p, float), np.asarray(f, float), float(chi2), s_std, det)
+    return best

@@ -1,0 +1,173 @@
+"""Evidence container (swept free space, contacts) and contact localisation from joint torques."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from synthetic_evidence import SHAPES, make_evidence
+
+from octocosim.grasp.evidence import Evidence, localise_contact
+from octocosim.physics.arm import load_arm
+
+
+@pytest.fixture(scope="module")
+def arms(models_dir):
+    return {n: load_arm(models_dir / f"arm_{n}link.yaml").compile() for n in (4, 30)}
+
+
+# -- free space ---------------------------------------------------------------
+
+def test_free_space_is_the_union_of_shrunk_capsules():
+    ev = Evidence(margin=0.001, simplify_tolerance=0.0)
+    ev.add_configuration([[0, 0], [0.1, 0], [0.1, 0.1]], 0.01, t=0.0)
+    r = 0.009  # radius less margin
+    fine = shapely.union_all([shapely.LineString([[0, 0], [0.1, 0]]).buffer(r, quad_segs=64),
+                              shapely.LineString([[0.1, 0], [0.1, 0.1]]).buffer(r, quad_segs=64)]).area
+    got = ev.free_space().area
+    assert got == pytest.approx(fine, rel=2e-3)  # the inscribed 8-segment arcs lose under 0.2 %
+    assert got <= fine
+
+
+def test_configurations_that_barely_move_are_skipped_and_attempts_kept_apart():
+    ev = Evidence()
+    chain = np.array([[0, 0], [0.04, 0], [0.08, 0]])
+    assert ev.add_configuration(chain, 0.01, 0.0)
+    assert not ev.add_configuration(chain + [0, 0.002], 0.01, 0.001)  # 2 mm < 0.25 r
+    assert ev.add_configuration(chain + [0, 0.003], 0.01, 0.002)
+    assert ev.add_configuration(chain + [0, 0.0001], 0.01, 0.003, force=True)
+    assert (ev.n_offered, ev.n_kept) == (4, 3)
+    assert ev.begin_attempt() == 1
+    ev.add_configuration(chain + [0, 0.5], 0.01, 1.0)
+    ev.add_contact([0.0, 0.52], link=1, t=1.0, uncertainty=1e-3)
+    assert ev.attempts == [0, 1]
+    assert ev.free_space(0).bounds[3] < 0.1 < ev.free_space(1).bounds[1]
+    assert ev.free_space().area == pytest.approx(ev.free_space(0).area + ev.free_space(1).area)
+    assert len(ev.contact_points(0)) == 0 and len(ev.contact_points(1)) == 1
+
+
+def test_contact_normal_from_its_configuration():
+    ev = Evidence()
+    c = ev.add_contact([0.05, -0.01], link=1, t=0.0, uncertainty=1e-3, configuration=[[0, 0], [0.1, 0]])
+    np.testing.assert_allclose(c.normal, [0, 1])  # from the object (below) towards the link
+
+
+def test_per_link_radii_and_bad_input():
+    ev = Evidence(margin=0.0)
+    ev.add_configuration([[0, 0], [0.1, 0], [0.2, 0]], [0.02, 0.01], 0.0)
+    f = ev.free_space()
+    assert f.contains(shapely.Point(0.05, 0.019)) and not f.contains(shapely.Point(0.15, 0.015))
+    with pytest.raises(ValueError):
+        ev.add_configuration([[0, 0]], 0.01, 0.0)
+    with pytest.raises(ValueError):
+        Evidence(margin=0.02).add_configuration([[0, 0], [1, 0]], 0.01, 0.0)
+    with pytest.raises(ValueError):
+        ev.add_contact([0, 0], 1, 0.0, uncertainty=0.0)
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_synthetic_free_space_never_overlaps_the_object(name):
+    shape = SHAPES[name]()
+    ev, truth = make_evidence(shape, 30, 30, np.random.default_rng(3))
+    assert ev.free_space().intersection(shape).area == 0.0
+    assert len(truth) == 30
+
+
+def test_free_space_of_many_30_link_configurations(arms):
+    """1000 configurations of the 30-link arm sweeping: a bounded, growing union."""
+    arm = arms[30]
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-0.2, 0.2, 30)
+    ev = Evidence()
+    areas = []
+    for i in range(1000):
+        q = q + rng.normal(0, 0.002, 30)
+        ev.add_configuration(arm.link_points(q), 0.01, i * 1e-3)
+        if i % 250 == 249:
+            areas.append(ev.free_space().area)
+    assert np.all(np.diff(areas) >= 0)
+    assert 0 < ev.n_kept <= 1000 and areas[-1] < 1.2 * 1.2 * 2 + 1
+
+
+# -- contact localisation -------------------------------------------------------
+
+def _contact(arm, q, k, s, side, fn, ft):
+    """A single contact on link k at s, on the `side` (+1 left) surface, force fn (into the arm) and ft."""
+    pts = arm.link_points(q)
+    length = arm.spec.link_array("length")[k - 1]
+    e = (pts[k] - pts[k - 1]) / length
+    n = np.array([-e[1], e[0]])
+    p = pts[k - 1] + s * e + side * arm.spec.link_array("radius")[k - 1] * n
+    f = -side * fn * n + ft * e
+    f_ext = np.zeros((arm.n, 4))
+    f_ext[k - 1] = [*f, *p]
+    return arm.generalized_force(q, f_ext), p
+
+
+def _arc(arm, k, s):
+    return float(np.concatenate([[0], np.cumsum(arm.spec.link_array("length"))])[k - 1] + s)
+
+
+@pytest.mark.parametrize("n", [4, 30])
+@pytest.mark.parametrize("friction", [0.0, 0.1])
+def test_localise_contact_within_5_mm(arms, n, friction):
+    """Torques of a known single contact plus 1e-3 N m noise: the point along the arm within 5 mm.
+
+    Links from 3 on (from 2 without friction, which the friction prior then
+    resolves exactly); forces 1-5 N; tangential force up to `friction` of
+    the normal force.
+    """
+    arm = arms[n]
+    rng = np.random.default_rng(10 * n + int(10 * friction))
+    lengths = arm.spec.link_array("length")
+    errors = []
+    for _ in range(60):
+        q = (rng.choice([-1, 1], n) * rng.uniform(0.2, 0.8, n)) if n < 10 else rng.uniform(-0.3, 0.3, n)
+        k = int(rng.integers(3 if friction else 2, n + 1))
+        s = rng.uniform(0.05, 0.95) * lengths[k - 1]
+        fn = rng.uniform(1, 5)
+        tau, _ = _contact(arm, q, k, s, rng.choice([-1, 1]), fn, rng.uniform(-friction, friction) * fn)
+        loc = localise_contact(arm, q, tau + rng.normal(0, 1e-3, n), noise=1e-3)
+        errors.append(abs(_arc(arm, loc.link, loc.s) - _arc(arm, k, s)))
+        assert loc.determined
+        link, s_est, point, force, residual = loc  # unpacks as documented
+        assert (link, s_est, residual) == (loc.link, loc.s, loc.residual) and residual >= 0
+        assert point.shape == force.shape == (2,)
+    errors = np.array(errors)
+    assert np.quantile(errors, 0.95) < 5e-3
+    assert errors.max() < 8e-3
+
+
+def test_localise_contact_link_one_is_unobservable_and_flagged(arms):
+    arm = arms[4]
+    q = np.array([0.4, 0.3, -0.2, 0.5])
+    tau, _ = _contact(arm, q, 1, 0.07, 1, 2.0, 0.0)
+    loc = localise_contact(arm, q, tau)
+    assert loc.link == 1 and not loc.determined
+    assert loc.s == pytest.approx(0.05) and loc.s_std == pytest.approx(0.1 / np.sqrt(12))
+    assert localise_contact(arm, q, tau, s_prior=0.07).point == pytest.approx(_contact(arm, q, 1, 0.07, 1, 2, 0)[1])
+
+
+def test_localise_contact_no_torque_and_hint(arms):
+    arm = arms[4]
+    q = np.array([0.4, 0.3, -0.2, 0.5])
+    assert localise_contact(arm, q, np.full(4, 1e-4), noise=1e-3) is None
+    tau, p = _contact(arm, q, 3, 0.03, -1, 2.0, 0.0)
+    loc = localise_contact(arm, q, tau, link_hint=3)
+    assert loc.link == 3 and np.hypot(*(loc.point - p)) < 1e-6
+    assert loc.force @ (arm.link_points(q)[3] - arm.link_points(q)[2]) == pytest.approx(0, abs=1e-6)
+
+
+def test_localised_contacts_feed_the_evidence(arms):
+    """A known contact localised from torques lands within its uncertainty of where it was."""
+    arm = arms[30]
+    rng = np.random.default_rng(5)
+    ev = Evidence()
+    q = np.zeros(30)
+    tau, p = _contact(arm, q, 15, 0.02, 1, 2.0, 0.1)  # on the upper side of the straight arm
+    loc = localise_contact(arm, q, tau + rng.normal(0, 1e-3, 30))
+    ev.add_configuration(arm.link_points(q), 0.01, 0.0)
+    c = ev.add_contact(loc.point, loc.link, 0.0, uncertainty=ev.margin + 3 * loc.s_std + 1e-4,
+                       configuration=arm.link_points(q))
+    assert np.hypot(*(c.point - p)) <= c.uncertainty
+    np.testing.assert_allclose(c.normal, [0, -1], atol=1e-9)  # the object's outward normal points at the arm
