@@ -99,7 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("model", help="arm or object model YAML in models/")
     s.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version (default 2)")
     s.add_argument("--kind", choices=["me", "cs"], default="cs", help="model exchange or co-simulation (default cs)")
-    s.add_argument("--n-links", type=int, default=None, help="object FMU: number of arm links it serves")
+    s.add_argument("--n-links", type=int, default=None, help="object FMU: number of arm links it serves (default 4)")
+    s.add_argument("--arm", metavar="FILE", default=None,
+                   help="object FMU: serve this arm (an arm or a scenario file): its link count and capsule radii")
+    s.add_argument("--arm-radius", type=float, metavar="R", default=None,
+                   help="object FMU: capsule radius of the links in m (default the --arm's, else 0.01)")
     s.add_argument("--ssp", metavar="OBJECT", default=None,
                    help="write an SSP of the arm MODEL coupled to this object model instead")
     s.add_argument("-o", "--output", default=".", help="directory to write into (default .)")

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import ctypes
+import os
+import stat
 import zipfile
 
 import numpy as np
@@ -13,7 +15,7 @@ from fmpy.fmi2 import FMU2Model, FMU2Slave
 import octocosim.native.compiler as obuild
 from octocosim.cli import main
 from octocosim.errors import CompilerError, FMUError
-from octocosim.fmu import FmuStepper, build_fmu, export_ssp, ssp_parameter_set
+from octocosim.fmu import PARAMETER_SET, FmuStepper, build_fmu, export_ssp, ssp_parameter_set
 from octocosim.physics.arm import load_arm
 
 # The object's start pose and arm chain points that push link 2 into the square's lower edge
@@ -164,16 +166,102 @@ def test_libcosimpy_runs_fmi2_cs_and_agrees_with_fmpy(fmus, fmu_models):
     assert abs(want_obj[1] - POSE["y"]) > 1e-4  # the pushed object moved
 
 
-def test_ssp_runs_in_fmpy_and_matches_a_python_master(fmus, models_dir, tmp_path):
+SSP_TAU = 0.3  # commanded on every joint: the arm curls into the square at SSP_POSE within 0.2 s
+SSP_POSE = (0.3, 0.12, 0.0)
+
+
+@pytest.fixture(scope="module")
+def ssp_file(models_dir, tmp_path_factory):
+    return export_ssp(models_dir / "arm_4link.yaml", models_dir / "square_200g.yaml", tmp_path_factory.mktemp("ssp"),
+                      object_pose=SSP_POSE, inputs={f"tau_cmd[{i}]": SSP_TAU for i in range(1, 5)})
+
+
+def test_ssp_has_no_system_connectors_and_sizes_the_object_to_the_arm(ssp_file):
+    import xml.etree.ElementTree as ET
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    with zipfile.ZipFile(ssp_file) as zf:
+        system = ET.fromstring(zf.read("SystemStructure.ssd")).find("ssd:System", ns)
+        obj_fmu = next(n for n in zf.namelist() if n.startswith("resources/object") and n.endswith(".fmu"))
+        with zf.open(obj_fmu) as f, zipfile.ZipFile(f) as fz:
+            md = fz.read("modelDescription.xml").decode()
+    assert system.find("ssd:Connectors", ns) is None
+    conns = system.findall("ssd:Connections/ssd:Connection", ns)
+    assert conns and all(c.get("startElement") in ("arm", "object") and c.get("endElement") in ("arm", "object")
+                         for c in conns)
+    pset = {p.name: float(p.value) for p in ssp_parameter_set(ssp_file).parameters}
+    assert pset["object.y"] == 0.12 and pset["arm.tau_cmd[3]"] == SSP_TAU
+    # the object's capsules are the arm file's (0.025 m), in the parameter set and in the FMU's start values
+    assert [pset[f"object.link_radius[{i}]"] for i in range(1, 5)] == [0.025] * 4
+    assert md.count('unit="m" start="0.025"') >= 4 and 'start="0.01"' not in md
+
+
+def _ecospy():
+    """ecospy, or skip: its binary needs libtbb.so.12 (the system's, or the PyPI package tbb's)."""
+    import sys
+    from pathlib import Path
+
+    tbb = Path(sys.prefix) / "lib" / "libtbb.so.12"
+    if tbb.exists():
+        ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)
+    try:
+        import ecospy
+    except ImportError:
+        pytest.skip("ecospy is not installed")
+    except OSError as e:
+        pytest.skip(f"ecospy does not load: {e}")
+    return ecospy
+
+
+def test_ssp_runs_alike_in_fmpy_libcosim_and_ecos(ssp_file):
+    from fmpy.ssp.simulation import simulate_ssp
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    h, n = 1e-3, 200
+    names = {"arm": [f"angle[{i}]" for i in range(1, 5)], "object": ["pose.x", "pose.y", "pose.heading"]}
+    res = simulate_ssp(str(ssp_file), stop_time=n * h, step_size=h, parameter_set=ssp_parameter_set(ssp_file))
+    got = {"fmpy": {c: [res[f"{c}.{v}"][-1] for v in vs] for c, vs in names.items()}}
+
+    log_output_level(CosimLogLevel.ERROR)  # it warns that the pose in the parameter set is a state, not an input
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp_file), step_size=int(h * 1e9))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    assert ex.simulate_until(target_time=int(round(n * h * 1e9)))
+    got["libcosim"] = {}
+    for slave in ex.slave_infos():
+        comp = slave.name.decode()
+        vr = {v.name.decode(): v.reference for v in ex.slave_variables(slave.index)}
+        got["libcosim"][comp] = obs.last_real_values(slave.index, [vr[v] for v in names[comp]])
+
+    ecospy = _ecospy()
+    ecospy.EcosLib.set_log_level("err")
+    with ecospy.EcosSimulation(step_size=h, ssp_path=str(ssp_file)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        assert sim.get_real("arm::tau_cmd[2]") == SSP_TAU and sim.get_real("object::link_radius[4]") == 0.025
+        sim.step(n)  # step_until(0.2) stops a step short: ecos sums the step sizes
+        assert abs(sim.get_time() - n * h) < 1e-12
+        got["ecos"] = {c: [sim.get_real(f"{c}::{v}") for v in vs] for c, vs in names.items()}
+        sim.terminate()
+
+    want = got["fmpy"]
+    # the arm touched the object and pushed it: the comparison is of a contact, not of free motion
+    assert np.hypot(want["object"][0] - SSP_POSE[0], want["object"][1] - SSP_POSE[1]) > 0.05
+    for tool in ("libcosim", "ecos"):
+        for comp in names:
+            # libcosim's integer-nanosecond clock puts the communication points a rounding off fmpy's (and ecos's
+            # sum of step sizes): after the stiff contact that shows at about 1e-9; agreement to 1e-7 rad / m
+            np.testing.assert_allclose(got[tool][comp], want[comp], rtol=0, atol=1e-7, err_msg=f"{tool} {comp}")
+
+
+def test_ssp_runs_in_fmpy_and_matches_a_python_master(fmus, models_dir, ssp_file, tmp_path):
     from fmpy.ssp.simulation import simulate_ssp
 
-    ssp = export_ssp(models_dir / "arm_4link.yaml", models_dir / "square_200g.yaml", tmp_path,
-                     object_pose=(0.3, 0.12, 0.0))
+    ssp = ssp_file
     pset = ssp_parameter_set(ssp)
-    assert any(p.name == "object.y" and float(p.value) == 0.12 for p in pset.parameters)
-    tau = 0.3
-    res = simulate_ssp(str(ssp), stop_time=0.2, step_size=1e-3, parameter_set=pset,
-                       input={f"tau_cmd[{i}]": (lambda t: tau) for i in range(1, 5)})
+    tau = SSP_TAU
+    res = simulate_ssp(str(ssp), stop_time=0.2, step_size=1e-3, parameter_set=pset)
     # the stiff contact throws the light object off within a step, so the pose shows the push best
     assert np.ptp(res["object.pose.y"]) > 1e-3 and np.ptp(res["object.pose.x"]) > 1e-3
 
@@ -189,7 +277,8 @@ def test_ssp_runs_in_fmpy_and_matches_a_python_master(fmus, models_dir, tmp_path
     arm_s = FmuStepper(arm_fmu, [f"tau_cmd[{i}]" for i in range(1, 5)] + to_arm, to_obj)
     obj_s = FmuStepper(obj_fmu, to_obj, to_arm + ["pose.y"])
     try:
-        arm_s.u[:] = 0.0  # fmpy passes system inputs on through connections after the first step
+        arm_s.u[:] = 0.0  # fmpy feeds the connected inputs 0 in the first step
+        arm_s.u[:4] = tau
         obj_s.u[:] = 0.0
         ys = []
         for _ in range(200):
@@ -214,6 +303,61 @@ def test_export_command_writes_named_fmu(fmus, models_dir, tmp_path, capsys):
                  str(tmp_path)]) == 0
     assert (tmp_path / "object_k4_l4_fmi2_me.fmu").is_file()
     assert not list(tmp_path.glob(".*part"))
+
+
+def _link_radii(fmu_path):
+    md = read_model_description(str(fmu_path))
+    return [v.start for v in md.modelVariables if v.name.startswith("link_radius[")]
+
+
+def test_export_command_sizes_object_links_to_the_arm(fmus, models_dir, scenarios_dir, tmp_path, capsys):
+    obj = str(models_dir / "square_200g.yaml")
+    fmu = tmp_path / "object_k4_l4_fmi2_cs.fmu"
+    assert main(["export", obj, "-o", str(tmp_path)]) == 0
+    assert _link_radii(fmu) == ["0.01"] * 4  # no arm given: the default
+    assert main(["export", obj, "--arm", str(models_dir / "arm_4link.yaml"), "-o", str(tmp_path)]) == 0
+    assert _link_radii(fmu) == ["0.025"] * 4
+    assert main(["export", obj, "--arm", str(scenarios_dir / "square_4link.yaml"), "-o", str(tmp_path)]) == 0
+    assert _link_radii(fmu) == ["0.025"] * 4
+    assert main(["export", obj, "--arm", str(models_dir / "arm_1link.yaml"), "--arm-radius", "0.03", "-o",
+                 str(tmp_path)]) == 0
+    assert _link_radii(tmp_path / "object_k4_l1_fmi2_cs.fmu") == ["0.03"]
+    capsys.readouterr()
+    for bad, message in ((["--arm-radius", "-0.01"], "must be finite and > 0"),
+                         (["--arm", str(models_dir / "arm_1link.yaml"), "--n-links", "4"], "disagrees"),
+                         (["--arm", obj], "neither an arm file nor a scenario file")):
+        assert main(["export", obj, *bad, "-o", str(tmp_path)]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["export", str(models_dir / "arm_4link.yaml"), "--arm-radius", "0.03", "-o", str(tmp_path)]) == 2
+    assert "object files only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("n_links", ["0", "-2"])
+def test_export_with_no_links_is_a_one_line_error(tmp_path, models_dir, capsys, n_links):
+    assert main(["export", str(models_dir / "square_200g.yaml"), "--n-links", n_links, "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "at least 1 link" in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_exported_files_follow_the_umask(fmus, models_dir, ssp_file, tmp_path, umask):
+    from octocosim.files.atomic import atomic_write, write_json_atomic
+
+    old = os.umask(umask)
+    try:
+        written = [build_fmu(_unique_toy("pendulum"), 2, "cs", tmp_path / "fmu"),
+                   export_ssp(models_dir / "arm_4link.yaml", models_dir / "square_200g.yaml", tmp_path / "ssp",
+                              object_pose=SSP_POSE, inputs={f"tau_cmd[{i}]": SSP_TAU for i in range(1, 5)}),
+                   write_json_atomic(tmp_path / "results" / "summary.json", {"a": 1})]
+        with atomic_write(tmp_path / "results" / "figure.png", "wb") as f:
+            f.write(b"png")
+        written.append(tmp_path / "results" / "figure.png")
+    finally:
+        os.umask(old)
+    for path in written:
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path.name
+    assert not [p for p in tmp_path.rglob(".*") if p.is_file()]  # no temporary file left behind
 
 
 def test_export_command_rejects_a_non_model_file(tmp_path, capsys):

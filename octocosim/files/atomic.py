@@ -11,18 +11,46 @@ import contextlib
 import csv
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
-__all__ = ["atomic_write", "write_json_atomic", "write_csv_atomic", "save_figure"]
+__all__ = ["new_file_beside", "atomic_write", "write_json_atomic", "write_csv_atomic", "save_figure"]
+
+
+def new_file_beside(path: str | os.PathLike, suffix: str = ".tmp") -> tuple[int, Path]:
+    """Create a new, empty, hidden file with a unique name beside `path`: ``(fd open for writing, its path)``.
+
+    Unlike :func:`tempfile.mkstemp` (mode 0600), the file gets the mode any
+    tool's output gets, 0666 less the umask (0644 under the usual 022), so the
+    file renamed into place is as readable as one written directly.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> fd, tmp = new_file_beside(d / "a.txt")
+    >>> os.close(fd)
+    >>> tmp.parent == d and tmp.name.startswith(".a.txt.") and tmp.name.endswith(".tmp")
+    True
+    """
+    path = Path(path)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0) | getattr(os, "O_NOFOLLOW", 0)
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}{suffix}"
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no unused temporary name beside {path}")  # pragma: no cover
 
 
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
     """Open a temporary file beside `path` and move it into place on success.
 
-    Nothing is left at `path` if the block raises (or is interrupted).
+    Nothing is left at `path` if the block raises (or is interrupted).  The
+    file's mode follows the umask, as a plain ``open(path, "w")`` would give.
 
     Examples
     --------
@@ -35,7 +63,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    fd, tmp = new_file_beside(path)
     try:
         with os.fdopen(fd, mode) as f:
             yield f

@@ -26,11 +26,12 @@ from __future__ import annotations
 from .._lazy import lazy_names
 
 __all__ = ["build_fmu", "platform_dir", "SOLVER_DEFAULTS", "export_fmu", "export_ssp", "export_cli",
-           "load_model_file", "FMUInstance", "FmuStepper", "build_ssp", "connections", "ssp_parameter_set"]
+           "load_model_file", "arm_link_radii", "FMUInstance", "FmuStepper", "build_ssp", "connections",
+           "ssp_parameter_set", "PARAMETER_SET"]
 
 _WHERE = {"build_fmu": "packaging", "platform_dir": "packaging", "SOLVER_DEFAULTS": "c_sources",
           "export_fmu": "model_files", "export_ssp": "model_files", "export_cli": "model_files",
-          "load_model_file": "model_files",
+          "load_model_file": "model_files", "arm_link_radii": "model_files", "PARAMETER_SET": "ssp",
           "FMUInstance": "instance", "FmuStepper": "stepper", "build_ssp": "ssp", "connections": "ssp",
           "ssp_parameter_set": "ssp"}
 

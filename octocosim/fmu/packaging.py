@@ -16,12 +16,12 @@ import platform
 import shutil
 import subprocess
 import sys
-import tempfile
 import zipfile
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
+from ..files.atomic import new_file_beside
 from ..native.build_cache import cached_build, content_hash
 from ..native.compiler import compile_shared_library, find_c_compiler
 from ..physics.ode_model import OdeModel
@@ -174,7 +174,7 @@ def build_fmu(model: OdeModel, fmi_version: int, kind: str, out_dir: str | os.Pa
         return fmu
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{ident}.", suffix=".fmu.part", dir=out)
+    fd, tmp_name = new_file_beside(out / fmu.name, suffix=".part")  # mode 0666 less the umask, as any output
     os.close(fd)
     try:
         shutil.copyfile(fmu, tmp_name)

@@ -83,13 +83,9 @@ void fmi2FreeInstance(fmi2Component c) {
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     if (!ocs_usable(C, "fmi2SetupExperiment")) return fmi2Error;
-    C->d.time = startTime;
-    return fmi2OK;
+    return ocs_status(C, ocs_setup_experiment(C, "fmi2SetupExperiment", toleranceDefined, tolerance, startTime,
+                                              stopTimeDefined, stopTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -237,14 +233,20 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate) {
     ocs_snapshot *s;
     if (!c || !FMUstate) return fmi2Error;
-    if (size != sizeof(ocs_snapshot) || ((const ocs_snapshot *)(const void *)serializedState)->magic != OCS_MAGIC) {
+    s = (ocs_snapshot *)calloc(1, sizeof(ocs_snapshot));
+    if (!s) return fmi2Error;
+    if (size == sizeof(ocs_snapshot)) memcpy(s, serializedState, sizeof(ocs_snapshot));
+    if (size != sizeof(ocs_snapshot) || !ocs_snapshot_ok(s)) {
+        free(s);
         ocs_logf(C, OCS_ERROR, "logStatusError", "fmi2DeSerializeFMUstate: not a serialized state of this FMU");
         return fmi2Error;
     }
-    s = *FMUstate ? (ocs_snapshot *)*FMUstate : (ocs_snapshot *)calloc(1, sizeof(ocs_snapshot));
-    if (!s) return fmi2Error;
-    memcpy(s, serializedState, sizeof(ocs_snapshot));
-    *FMUstate = s;
+    if (*FMUstate) {
+        memcpy(*FMUstate, s, sizeof(ocs_snapshot));
+        free(s);
+    } else {
+        *FMUstate = s;
+    }
     return fmi2OK;
 }
 
@@ -298,6 +300,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
     if (!ocs_usable(C, "fmi2SetTime")) return fmi2Error;
+    if (ocs_check_time(C, "fmi2SetTime", "time", time) != OCS_OK) return ocs_status(C, OCS_ERROR);
     C->d.time = time;
     return fmi2OK;
 }

@@ -121,12 +121,10 @@ void fmi3FreeInstance(fmi3Instance instance) {
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     if (!ocs_usable(C, "fmi3EnterInitializationMode")) return fmi3Error;
-    C->d.time = startTime;
+    if (ocs_setup_experiment(C, "fmi3EnterInitializationMode", toleranceDefined, tolerance, startTime,
+                             stopTimeDefined, stopTime) != OCS_OK)
+        return ocs_status(C, OCS_ERROR);
     C->d.mode = OCS_MODE_INIT;
     return fmi3OK;
 }
@@ -324,12 +322,19 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
                                    fmi3FMUState *FMUState) {
     ocs_snapshot *s;
     if (!instance || !FMUState) return fmi3Error;
-    if (size != sizeof(ocs_snapshot) || ((const ocs_snapshot *)(const void *)serializedState)->magic != OCS_MAGIC)
-        return ocs_unsupported(instance, "fmi3DeserializeFMUState of data not from this FMU");
-    s = *FMUState ? (ocs_snapshot *)*FMUState : (ocs_snapshot *)calloc(1, sizeof(ocs_snapshot));
+    s = (ocs_snapshot *)calloc(1, sizeof(ocs_snapshot));
     if (!s) return fmi3Error;
-    memcpy(s, serializedState, sizeof(ocs_snapshot));
-    *FMUState = s;
+    if (size == sizeof(ocs_snapshot)) memcpy(s, serializedState, sizeof(ocs_snapshot));
+    if (size != sizeof(ocs_snapshot) || !ocs_snapshot_ok(s)) {
+        free(s);
+        return ocs_unsupported(instance, "fmi3DeserializeFMUState of data not from this FMU");
+    }
+    if (*FMUState) {
+        memcpy(*FMUState, s, sizeof(ocs_snapshot));
+        free(s);
+    } else {
+        *FMUState = s;
+    }
     return fmi3OK;
 }
 
@@ -480,6 +485,7 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
     if (!ocs_usable(C, "fmi3SetTime")) return fmi3Error;
+    if (ocs_check_time(C, "fmi3SetTime", "time", time) != OCS_OK) return ocs_status(C, OCS_ERROR);
     C->d.time = time;
     return fmi3OK;
 }

@@ -276,6 +276,30 @@ static int ocs_set_continuous_states(ocs_inst *c, const double *x, size_t n) {
     return OCS_OK;
 }
 
+/* A time argument (start or stop time, communication point, SetTime) must be
+ * finite: a NaN or infinite time would become the instance's time. */
+static int ocs_check_time(ocs_inst *c, const char *fn, const char *what, double t) {
+    if (isfinite(t)) return OCS_OK;
+    ocs_logf(c, OCS_ERROR, "logStatusError", "%s: %s = %g is not finite", fn, what, t);
+    return OCS_ERROR;
+}
+
+/* fmi2SetupExperiment / fmi3EnterInitializationMode: the tolerance and the
+ * stop time are checked where they are declared defined (they are not used:
+ * the integrator has its own tolerances and never steps past a communication
+ * point), the start time always; on success the instance's time is the start. */
+static int ocs_setup_experiment(ocs_inst *c, const char *fn, int tolerance_defined, double tolerance,
+                                double start_time, int stop_time_defined, double stop_time) {
+    if (ocs_check_time(c, fn, "startTime", start_time) != OCS_OK) return OCS_ERROR;
+    if (stop_time_defined && ocs_check_time(c, fn, "stopTime", stop_time) != OCS_OK) return OCS_ERROR;
+    if (tolerance_defined && !isfinite(tolerance)) {
+        ocs_logf(c, OCS_ERROR, "logStatusError", "%s: tolerance = %g is not finite", fn, tolerance);
+        return OCS_ERROR;
+    }
+    c->d.time = start_time;
+    return OCS_OK;
+}
+
 /* Checked when initialization ends: catches non-finite start values that
  * were never passed through a setter, and evaluates the model once so a
  * model that cannot be evaluated fails here, not in the first step. */
@@ -313,9 +337,14 @@ static int ocs_do_step(ocs_inst *c, double t0, double H) {
     const double t_end = t0 + H;
     double t = t0, h, err, fac;
     int i, s, j, last, n = 0;
+    if (ocs_check_time(c, "doStep", "currentCommunicationPoint", t0) != OCS_OK) return OCS_ERROR;
     if (!(H > 0) || !isfinite(H)) {
         if (H == 0) return OCS_OK;
         ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: communication step size %g must be > 0", H);
+        return OCS_ERROR;
+    }
+    if (!isfinite(t_end)) {
+        ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: the step ends at %g + %g, which is not finite", t0, H);
         return OCS_ERROR;
     }
     c->d.time = t0;
@@ -397,8 +426,26 @@ static ocs_snapshot *ocs_snapshot_take(ocs_inst *c, ocs_snapshot *reuse) {
     return s;
 }
 
+/* A state this FMU could have taken: its token, a known mode, and finite
+ * time, states, inputs, parameters, solver settings and (where marked valid)
+ * derivatives and outputs.  Guards restoring from a corrupted or forged
+ * serialized state. */
+static int ocs_snapshot_ok(const ocs_snapshot *s) {
+    const ocs_data *d;
+    if (!s || s->magic != OCS_MAGIC || strncmp(s->token, OCS_TOKEN, sizeof s->token - 1) != 0) return 0;
+    d = &s->d;
+    if (d->mode < OCS_MODE_INSTANTIATED || d->mode > OCS_MODE_ERROR) return 0;
+    if (!isfinite(d->time) || !isfinite(d->h_next)) return 0;
+    if (!ocs_all_finite(d->x, OCS_NX, NULL) || !ocs_all_finite(d->u, OCS_NU, NULL) ||
+        !ocs_all_finite(d->p, OCS_NP, NULL) || !ocs_all_finite(d->solver, 3, NULL))
+        return 0;
+    if (d->dx_valid && !ocs_all_finite(d->dx, OCS_NX, NULL)) return 0;
+    if (d->y_valid && !ocs_all_finite(d->y, OCS_NY, NULL)) return 0;
+    return 1;
+}
+
 static int ocs_snapshot_restore(ocs_inst *c, const ocs_snapshot *s) {
-    if (!s || s->magic != OCS_MAGIC || strncmp(s->token, OCS_TOKEN, sizeof s->token - 1) != 0) {
+    if (!ocs_snapshot_ok(s)) {
         ocs_logf(c, OCS_ERROR, "logStatusError", "set FMU state: not a state of this FMU");
         return OCS_ERROR;
     }
