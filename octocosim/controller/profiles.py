@@ -13,7 +13,7 @@ import numpy as np
 
 from ..physics.arm import arm_parameter
 
-__all__ = ["min_jerk", "smooth_sweep", "move_time"]
+__all__ = ["min_jerk", "smooth_sweep", "SweepProfile", "move_time"]
 
 
 def min_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float):
@@ -35,12 +35,68 @@ def min_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float):
     return q0 + s * d, ds * d, dds * d
 
 
+class SweepProfile:
+    """Distance, speed and acceleration of a smooth sweep at time `t` (see :func:`smooth_sweep`).
+
+    Parameters
+    ----------
+    sign : float
+        +1 or -1, the direction of the sweep.
+    distance : float
+        Its length, >= 0.
+    speed : float
+        Its cruising speed.
+    ramp : float
+        Its speed-up and slow-down time, s.
+    duration : float
+        Its whole duration, s.
+    """
+
+    __slots__ = ("sign", "distance", "speed", "ramp", "duration")
+
+    def __init__(self, sign, distance, speed, ramp, duration):
+        self.sign, self.distance, self.speed, self.ramp, self.duration = sign, distance, speed, ramp, duration
+
+    def _ramp_up(self, t):
+        speed, ramp = self.speed, self.ramp
+        tau = t / ramp
+        return (speed * ramp * (tau ** 3 - 0.5 * tau ** 4), speed * (3 * tau ** 2 - 2 * tau ** 3),
+                speed / ramp * (6 * tau - 6 * tau ** 2))
+
+    def __call__(self, t):
+        """``(distance, speed, acceleration)`` at time `t` from the start."""
+        speed, ramp, T = self.speed, self.ramp, self.duration
+        t = min(max(t, 0.0), T)
+        if t < ramp:
+            p, v, a = self._ramp_up(t)
+        elif t > T - ramp:
+            p, v, a = self._ramp_up(T - t)
+            p, a = self.distance - p, -a
+        else:
+            p, v, a = speed * ramp / 2 + speed * (t - ramp), speed, 0.0
+        return self.sign * p, self.sign * v, self.sign * a
+
+
 def smooth_sweep(distance: float, speed: float, ramp: float):
     """Profile of a sweep over `distance` at `speed` with smooth speed-up and slow-down.
 
     Speed follows a cubic smoothstep over `ramp` seconds at each end, so the
-    acceleration is continuous.  Returns ``(duration, f)`` where ``f(t)``
-    gives distance, speed and acceleration at time `t`.
+    acceleration is continuous.
+
+    Parameters
+    ----------
+    distance : float
+        Signed length of the sweep (rad, or any unit).
+    speed : float
+        Cruising speed (unit/s); slowed where the sweep is too short to reach it.
+    ramp : float
+        Time to reach the speed, and to stop from it, s.
+
+    Returns
+    -------
+    tuple
+        ``(duration, f)`` where ``f(t)`` (a :class:`SweepProfile`) gives
+        distance, speed and acceleration at time `t`.
 
     Examples
     --------
@@ -55,24 +111,7 @@ def smooth_sweep(distance: float, speed: float, ramp: float):
     if D <= speed * ramp:
         speed = D / ramp if ramp > 0 else 0.0
     T = (D / speed if speed > 0 else 0.0) + ramp
-
-    def ramp_up(t):
-        tau = t / ramp
-        return (speed * ramp * (tau ** 3 - 0.5 * tau ** 4), speed * (3 * tau ** 2 - 2 * tau ** 3),
-                speed / ramp * (6 * tau - 6 * tau ** 2))
-
-    def f(t):
-        t = min(max(t, 0.0), T)
-        if t < ramp:
-            p, v, a = ramp_up(t)
-        elif t > T - ramp:
-            p, v, a = ramp_up(T - t)
-            p, a = D - p, -a
-        else:
-            p, v, a = speed * ramp / 2 + speed * (t - ramp), speed, 0.0
-        return sign * p, sign * v, sign * a
-
-    return T, f
+    return T, SweepProfile(sign, D, speed, ramp, T)
 
 
 def move_time(arm, q_from, q_to, fraction: float = 0.5, samples: int = 41) -> float:

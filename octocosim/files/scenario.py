@@ -58,6 +58,9 @@ class SimulationConfig(_Strict):
     max_time: PositiveFloat = Field(600.0, description="simulated time after which the run is stopped, s")
     record_every: PositiveInt = Field(10, description="trajectory.csv keeps every this many steps")
     me_rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="model-exchange mode: solver relative tolerance")
+    loop: Literal["compiled", "python"] = Field(
+        "compiled", description="run the control periods between the sequence's events in C ('compiled', "
+                                "co-simulation modes; bit for bit the same run) or all in Python")
 
     @model_validator(mode="after")
     def _order_distinct(self):

@@ -116,8 +116,19 @@ class CompiledFunction:
         c.restype = ctypes.c_int
         c.argtypes = None
         self._keep = (lib, arg, res)
+        self._entry = c
         #: Zero-argument callable that evaluates once; returns non-zero on failure.
         self.raw_call = functools.partial(c, self._mem)
+
+    def native(self) -> tuple[int, int]:
+        """``(entry point, memory block)`` addresses, for C that calls this function itself.
+
+        The entry point is ``int octo_call_<name>(const octo_mem *mem)``; the
+        memory block points at the same :attr:`inputs` and :attr:`outputs`
+        buffers, so a call from C reads and writes them exactly as
+        :meth:`__call__` does.
+        """
+        return ctypes.cast(self._entry, ctypes.c_void_p).value, ctypes.addressof(self._mem)
 
     def __call__(self) -> None:
         """Evaluate with the current contents of :attr:`inputs` into :attr:`outputs`."""

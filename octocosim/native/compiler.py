@@ -42,7 +42,7 @@ def find_c_compiler() -> str:
 
 
 def compile_shared_library(sources: list[Path], output: Path, include_dirs: Iterable[Path] = (),
-                           defines: Iterable[str] = (), opt: str = "-O2") -> Path:
+                           defines: Iterable[str] = (), opt: str = "-O2", extra_flags: Iterable[str] = ()) -> Path:
     """Compile C `sources` into the shared library `output`.
 
     Raises
@@ -53,7 +53,7 @@ def compile_shared_library(sources: list[Path], output: Path, include_dirs: Iter
     """
     cc = find_c_compiler()
     ext_flags = ["-shared", "-fPIC"] if sys.platform != "darwin" else ["-dynamiclib"]
-    cmd = [cc, opt, *ext_flags, "-o", str(output)]
+    cmd = [cc, opt, *extra_flags, *ext_flags, "-o", str(output)]
     cmd += [f"-I{d}" for d in include_dirs]
     cmd += [f"-D{d}" for d in defines]
     cmd += [str(s) for s in sources]

@@ -41,6 +41,8 @@ class AttemptRecorder:
         The base pose the arm believes it has at the current position; set by the run.
     """
 
+    acts_on_events_only = True  # attempts end on events: the compiled loop may skip the other periods
+
     def __init__(self, scene, true_initial):
         self.scene = scene
         self.true_initial = true_initial

@@ -66,7 +66,8 @@ def calibrate(scene, make_controller=None) -> Calibration:
                              attempts_per_position=1)
         seq.start_position(0.0, np.zeros(n), 0)
         worst = WorstFreeMotionError(n)
-        loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, [worst])
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, [worst],
+                           compiled=sc.simulation.loop == "compiled")
         signal.reset(*loop.sensors())
         try:
             loop.run_until_done(min(d.calibration_time, sc.simulation.max_time))

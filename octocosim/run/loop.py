@@ -71,24 +71,29 @@ class ControlLoop:
         The reference generator.
     observers : sequence of Observer
         Called in order with every :class:`Period`.
+    compiled : bool
+        Run the periods between events in C where the parts allow it.
     """
 
     def __init__(self, sim, layout, controller, signal, sequence: OctograspSequence,
-                 observers: Sequence[Observer] = ()):
+                 observers: Sequence[Observer] = (), compiled: bool = True):
         self.sim, self.layout, self.controller = sim, layout, controller
         self.signal, self.sequence, self.observers = signal, sequence, list(observers)
+        self.compiled = compiled
+        self._segments = None
 
     def sensors(self):
         """The arm's measured joint angles, rates and torques now (views)."""
         y, lay = self.sim.arm_outputs, self.layout
         return y[lay.q], y[lay.qd], y[lay.tau]
 
-    def period(self) -> Period:
-        """Run one control period and step the simulation to the next."""
+    def period(self, errors=None, measured: bool = False) -> Period:
+        """Run one control period and step the simulation to the next (`errors`: already measured)."""
         sim, seq, signal = self.sim, self.sequence, self.signal
         t = sim.t
         q, qd, tau = self.sensors()
-        errors = signal.measure(q, qd, tau)
+        if not measured:
+            errors = signal.measure(q, qd, tau)
         q_ref, qd_ref, qdd_ref = seq.step(t, q, errors=errors)
         if seq.event == Event.SWEEP_STARTED:
             signal.restart(q, qd, tau, self.controller.state)
@@ -104,6 +109,10 @@ class ControlLoop:
     def run_until_done(self, t_max: float, limit_name: str = "the time limit") -> None:
         """Periods until the sequence is done with this base position.
 
+        With ``compiled=True`` (the default) the periods between the
+        sequence's events run in C (:mod:`octocosim.run.compiled_loop`)
+        where every part of the loop allows it, bit for bit as here.
+
         Parameters
         ----------
         t_max : float
@@ -111,6 +120,13 @@ class ControlLoop:
         limit_name : str
             What `t_max` is called in the message (e.g. the scenario field).
         """
+        if self.compiled:
+            from .compiled_loop import compiled_segments
+
+            if self._segments is None:
+                self._segments = compiled_segments(self) or False
+            if self._segments:
+                return self._segments.run_until_done(t_max, limit_name)
         while self.sequence.phase != Phase.DONE:
             if self.sim.t >= t_max:
                 raise TimeLimit(f"simulated time reached {limit_name} = {t_max} s")

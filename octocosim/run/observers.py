@@ -61,7 +61,7 @@ class TrajectoryRecorder:
         cols = trajectory_columns(scene.n, detection_column)
         self.table = ChunkedTable(cols, chunk=4096, spill=True)
         self.every = int(every)
-        self._count = 0
+        self.count = np.zeros(1, dtype=np.int64)  # periods seen (an array: the compiled loop counts in place)
         joints = range(1, scene.n + 1)
 
         def per_joint(stem):
@@ -73,7 +73,7 @@ class TrajectoryRecorder:
         self._lay = scene.object_layout
 
     def observe(self, p, loop) -> None:
-        if self._count % self.every == 0:
+        if self.count[0] % self.every == 0:
             row = self.table.next_row()
             row[0] = p.t
             for slot, v in zip(self._slots, (p.q, p.qd, p.tau, p.cmd, p.q_ref)):
@@ -82,7 +82,7 @@ class TrajectoryRecorder:
             row[self._pose] = y[self._lay.pose]
             row[self._contact] = y[self._lay.in_contact]
             row[self._signal] = loop.signal.recorded(p.q)
-        self._count += 1
+        self.count[0] += 1
 
 
 class GroundTruth:
@@ -164,6 +164,8 @@ class Progress:
         Where the lines go (default stderr).
     """
 
+    acts_on_events_only = True  # it prints on phase changes and events: the compiled loop may skip the rest
+
     def __init__(self, positions: int, attempts: int, attempts_recorder, stream=None):
         self.positions, self.attempts = positions, attempts
         self.recorder = attempts_recorder
@@ -201,10 +203,15 @@ class WorstFreeMotionError:
 
     def __init__(self, n: int):
         self.worst = np.zeros(n)
-        self.reached = -1  # the furthest joint (0-based) whose sweep the calibration saw
+        self._reached = np.full(1, -1, dtype=np.int64)  # an array: the compiled loop updates it in place
+
+    @property
+    def reached(self) -> int:
+        """The furthest joint (0-based) whose sweep the calibration saw, -1 if none."""
+        return int(self._reached[0])
 
     def observe(self, p, loop) -> None:
         j = p.joint
         if j >= 0 and p.errors is not None and p.event != Event.SWEEP_STARTED:
             self.worst[j:] = np.maximum(self.worst[j:], np.abs(p.errors[j:]))
-            self.reached = max(self.reached, j)
+            self._reached[0] = max(self._reached[0], j)

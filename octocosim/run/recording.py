@@ -83,6 +83,23 @@ class ChunkedTable:
         """Append one row."""
         self.next_row()[:] = values
 
+    def open_block(self) -> tuple[np.ndarray, int]:
+        """The current block and how many of its rows are filled, with room for at least one more.
+
+        For writers that fill rows themselves (the compiled loop): they write
+        rows ``fill, fill + 1, ...`` of the block, then call :meth:`filled`.
+        """
+        if self._fill == self.chunk:
+            self.next_row()
+            self._fill = 0
+        return self._block, self._fill
+
+    def filled(self, fill: int) -> None:
+        """The current block's rows up to `fill` are now written."""
+        if not self._fill <= fill <= self.chunk:
+            raise ValueError(f"fill {fill} outside {self._fill}..{self.chunk}")
+        self._fill = int(fill)
+
     def blocks(self) -> Iterator[np.ndarray]:
         """The filled rows, block by block (views, no copy, of the blocks held in memory)."""
         size = self.chunk * self.width

@@ -80,7 +80,8 @@ class ScenarioRun:
             result.sweeps, result.detections = seq.sweeps, seq.detections
             ctrl, signal = self.controller()
             sim = scene.simulation(tuple(sc.base_pose), self._initial_configuration(), sc.object_pose)
-            loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, self._observers(result, ctrl, cal, signal))
+            loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, self._observers(result, ctrl, cal, signal),
+                               compiled=sc.simulation.loop == "compiled")
             for position in range(sc.sequence.positions):
                 self._start_position(result, loop, position)
                 loop.run_until_done(sc.simulation.max_time, "simulation.max_time")

@@ -1,0 +1,347 @@
+"""The compiled segment loop: the control periods between two Octograsp events, run in C.
+
+:class:`ControlLoop` runs one period at a time in Python.  Between two
+events of the sequence (a joint starts or stops, a move or settle ends, a
+time limit) every period is the same arithmetic: the references follow a
+known profile, detection is a threshold test.  :class:`CompiledSegments`
+hands those periods to ``c/segment_loop.c``, which calls the two FMUs' own
+FMI functions, the impulse coupling, the controller and the detector
+signal's compiled CasADi functions, and records the trajectory, the ground
+truth and the calibration errors into the observers' own buffers, until the
+period in which something happens; Python then runs that period itself.  A
+run with the compiled loop is bit for bit the run without it.
+
+The compiled loop is used where every part has a C face: a
+:class:`~octocosim.cosim.coupling.CoSimulation` of two FMUs (any FMUs with
+the arm's and the object's variables), the
+:class:`~octocosim.controller.impedance.JointImpedanceController`, either
+detector signal, and observers that are compiled
+(:class:`~octocosim.run.observers.TrajectoryRecorder`,
+:class:`~octocosim.run.observers.GroundTruthRecorder`,
+:class:`~octocosim.run.observers.WorstFreeMotionError`) or act on events
+only (``acts_on_events_only = True``).  Otherwise :func:`compiled_segments`
+returns None and the loop stays in Python.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from importlib import resources
+
+import numpy as np
+
+from ..errors import FMUError, OctocosimError
+from ..grasp.sequence import Phase
+
+__all__ = ["CompiledSegments", "compiled_segments", "segment_library"]
+
+_LL, _D, _P = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p
+
+_FMU_FIELDS = [("comp", _P), ("set_real", _P), ("get_real", _P), ("do_step", _P), ("fmi", _LL), ("n_in", _LL),
+               ("n_out", _LL), ("check_inputs", _LL), ("in_vr", _P), ("out_vr", _P), ("inp", _P), ("out", _P),
+               ("t", _D)]
+
+
+class _Fmu(ctypes.Structure):
+    _fields_ = _FMU_FIELDS
+
+
+class _Fn(ctypes.Structure):
+    _fields_ = [("fn", _P), ("mem", _P)]
+
+
+def _fields(spec: str, kind):
+    return [(name.strip(), kind) for name in spec.split(",")]
+
+
+class _State(ctypes.Structure):
+    """Mirror of ``seg_state`` in c/segment_loop.c (every field 8 bytes, so no padding)."""
+
+    _fields_ = (_fields("n, mode, n_cmd, impulse, nl", _LL) + _fields("h, t", _D) + [("arm", _Fmu), ("obj", _Fmu)]
+                + _fields("n_ao, n_oa", _LL) + _fields("a_out, o_in, o_out, a_in, imp, f_in, p_in, p_out, last, delta", _P)
+                + _fields("q_at, qd_at, tau_at, pts_at", _LL) + [("ctrl", _Fn)]
+                + _fields("c_q, c_qd, c_tm, c_qr, c_qdr, c_qddr, c_state, c_cmd, c_state_out", _P)
+                + [("signal", _LL), ("ref", _Fn)] + _fields("r_x, r_refs, r_st, r_x_out, r_st_out, has_model", _P)
+                + [("mom", _Fn)] + _fields("m_q, m_qd, m_mom, m_beta, o_r, o_p0, o_int, o_prev, o_base, o_work, "
+                                           "o_started", _P)
+                + _fields("o_dt, o_gain", _D) + _fields("kind, joint, hold_steps", _LL)
+                + _fields("t0, duration, direction", _D) + _fields("q_from, q_to", _P)
+                + _fields("s_sign, s_dist, s_speed, s_ramp, s_T", _D)
+                + _fields("q_ref, qd_ref, qdd_ref, thresholds, count, level, errors", _P) + [("t_max", _D)]
+                + _fields("traj_on, traj_every", _LL) + [("traj_count", _P)] + _fields("traj_fill, traj_cap, traj_width", _LL)
+                + [("traj", _P)] + _fields("tr_q, tr_qd, tr_tau, tr_cmd, tr_qref, tr_pose, tr_contact, tr_signal", _LL)
+                + _fields("pose_at, contact_at, fc_at, pc_at, truth_on, truth_fill, truth_cap", _LL)
+                + _fields("truth_t, truth_marks, truth_flags, loaded_torque", _P) + [("worst_on", _LL)]
+                + _fields("worst, reached", _P) + _fields("err_kind, err_fmu, err_index, err_status", _LL)
+                + [("err_t", _D)] + _fields("periods, have_errors", _LL))
+
+
+BOUNDARY, MEASURED, TIME_LIMIT, BUFFER_FULL, ERROR = range(5)
+_MOVES = {Phase.SWEEP: 1, Phase.SETTLE: 2, Phase.STRAIGHTEN: 3, Phase.UNWIND: 3}
+_STATUS_WHAT = {3: "setting inputs", 5: "getting outputs"}
+
+
+def segment_library():
+    """The compiled segment loop (built on first use, cached by the hash of its source)."""
+    from ..native.build_cache import cached_build, content_hash
+    from ..native.compiler import compile_shared_library, find_c_compiler
+
+    source = resources.files("octocosim.run").joinpath("c", "segment_loop.c").read_text()
+    flags = "-O2"
+    extra = ["-ffp-contract=off", "-fno-builtin-pow"]  # the arithmetic of Python and numpy: no FMA, libm pow
+    key = content_hash(source, flags, *extra, find_c_compiler())
+
+    def build(tmp):
+        src = tmp / "segment_loop.c"
+        src.write_text(source)
+        compile_shared_library([src], tmp / "segment_loop.so", opt=flags, extra_flags=extra)
+
+    lib = _LIBS.get(key)
+    if lib is None:
+        lib = _LIBS[key] = ctypes.CDLL(str(cached_build("segment_loop", key, build) / "segment_loop.so"))
+        lib.seg_run.argtypes = [ctypes.POINTER(_State)]
+        lib.seg_run.restype = ctypes.c_longlong
+    return lib
+
+
+_LIBS: dict = {}
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+def _indices(index, length: int) -> np.ndarray:
+    """A slice or an index array as int64 indices."""
+    if isinstance(index, slice):
+        return np.arange(*index.indices(length), dtype=np.int64)
+    return np.ascontiguousarray(index, dtype=np.int64)
+
+
+def _fmu_face(inst) -> _Fmu:
+    calls, dll = inst.calls, inst.calls.dll
+    names = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if inst.fmi == 2 else \
+        ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep")
+    addr = [ctypes.cast(getattr(dll, n), _P).value for n in names]
+    return _Fmu(calls.c.value if hasattr(calls.c, "value") else calls.c, *addr, inst.fmi, len(inst.inputs),
+                len(inst.outputs), int(inst.check_inputs), ctypes.addressof(inst._in_vr),
+                ctypes.addressof(inst._out_vr), _ptr(inst.inputs), _ptr(inst.outputs), inst.t)
+
+
+def compiled_segments(loop):
+    """A :class:`CompiledSegments` for `loop`, or None where some part of it has no C face."""
+    from ..controller.impedance import JointImpedanceController
+    from ..cosim.coupling import CoSimulation
+    from ..grasp.detection import ModelSignal, ObserverSignal
+    from .observers import GroundTruthRecorder, TrajectoryRecorder, WorstFreeMotionError
+
+    compiled = (TrajectoryRecorder, GroundTruthRecorder, WorstFreeMotionError)
+    if not (type(loop.sim) is CoSimulation and type(loop.controller) is JointImpedanceController
+            and type(loop.signal) in (ModelSignal, ObserverSignal)
+            and all(isinstance(o, compiled) or getattr(o, "acts_on_events_only", False) for o in loop.observers)):
+        return None
+    return CompiledSegments(loop)
+
+
+class CompiledSegments:
+    """Runs `loop`'s periods in C between the sequence's events (see the module docstring).
+
+    Parameters
+    ----------
+    loop : octocosim.run.loop.ControlLoop
+        A loop every part of which has a C face (:func:`compiled_segments` checks).
+    """
+
+    def __init__(self, loop):
+        from .observers import GroundTruthRecorder, TrajectoryRecorder, WorstFreeMotionError
+
+        self.loop = loop
+        self.lib = segment_library()
+        sim, lay, n = loop.sim, loop.layout, loop.layout.n
+        s = self.state = _State()
+        s.n, s.n_cmd, s.h = n, sim.n_cmd, sim.h
+        s.mode = 2 if sim.mode == "jacobi" else (0 if sim.order[0] == "arm" else 1)
+        self._keep = []  # arrays the C side points into
+        a_out, o_in, o_out, a_in = (self._array(_indices(i, 10 ** 9)) for i in
+                                    (sim._a_out, sim._o_in, sim._o_out, sim._a_in))
+        s.n_ao, s.n_oa = len(a_out), len(a_in)
+        s.a_out, s.o_in, s.o_out, s.a_in = (_ptr(a) for a in (a_out, o_in, o_out, a_in))
+        s.impulse = int(sim.coupling == "impulse")
+        if s.impulse:
+            s.nl = sim._n
+            n_obj_out = len(sim.obj.outputs)
+            s.imp, s.f_in, s.p_in, s.p_out = (_ptr(self._array(_indices(i, n_obj_out))) for i in
+                                              (sim._imp, sim._f_in, sim._p_in, sim._p_out))
+            s.last = _ptr(sim._last)
+            s.delta = _ptr(self._array(np.zeros(5 * s.nl)))
+        s.q_at, s.qd_at, s.tau_at, s.pts_at = lay.q.start, lay.qd.start, lay.tau.start, lay.points.start
+        ctrl = loop.controller
+        s.ctrl = _Fn(*ctrl._f.native())
+        s.c_q, s.c_qd, s.c_tm, s.c_qr, s.c_qdr, s.c_qddr, s.c_state = (
+            _ptr(b) for b in (ctrl._q, ctrl._qd, ctrl._tm, ctrl._qr, ctrl._qdr, ctrl._qddr, ctrl._state))
+        s.c_cmd, s.c_state_out = _ptr(ctrl._out_cmd), _ptr(ctrl._out_state)
+        self._signal_faces(loop.signal, n)
+        self._count = self._array(np.zeros(1, dtype=np.int64))
+        self._level = self._array(np.zeros(1))
+        self._errors = self._array(np.zeros(n))
+        s.count, s.level, s.errors = _ptr(self._count), _ptr(self._level), _ptr(self._errors)
+        self.trajectory = next((o for o in loop.observers if isinstance(o, TrajectoryRecorder)), None)
+        self.truth = next((o for o in loop.observers if isinstance(o, GroundTruthRecorder)), None)
+        self.worst = next((o for o in loop.observers if isinstance(o, WorstFreeMotionError)), None)
+        self._recorder_faces(loop)
+
+    def _array(self, a: np.ndarray) -> np.ndarray:
+        self._keep.append(a)
+        return a
+
+    def _signal_faces(self, signal, n: int) -> None:
+        s = self.state
+        if hasattr(signal, "model"):
+            s.signal = 0
+            ref = signal.model
+            s.ref = _Fn(*ref._f.native())
+            s.r_x, s.r_refs, s.r_st = _ptr(ref._x), _ptr(ref._refs), _ptr(ref._st)
+            s.r_x_out, s.r_st_out = _ptr(ref._out_x), _ptr(ref._out_st)
+            self._has_model = self._array(np.zeros(1, dtype=np.int64))
+            s.has_model = _ptr(self._has_model)
+        else:
+            s.signal = 1
+            obs = signal.observer
+            s.mom = _Fn(*obs._f.native())
+            s.m_q, s.m_qd, s.m_mom, s.m_beta = _ptr(obs._q), _ptr(obs._qd), _ptr(obs._mom), _ptr(obs._beta)
+            s.o_dt, s.o_gain = obs.dt, obs.gain
+            s.o_work = _ptr(self._array(np.zeros(n)))
+            self._started = self._array(np.zeros(1, dtype=np.int64))
+            s.o_started = _ptr(self._started)
+
+    def _recorder_faces(self, loop) -> None:
+        from ..physics.signals import block
+
+        s = self.state
+        olay = self._object_layout(loop)
+        s.pose_at, s.contact_at = olay.pose.start, olay.in_contact.start
+        s.fc_at, s.pc_at = olay.forces.start, olay.points.start
+        if self.trajectory is not None:
+            tr = self.trajectory
+            cols = tr.table.columns
+            joints = range(1, loop.layout.n + 1)
+            s.traj_on, s.traj_every, s.traj_width = 1, tr.every, len(cols)
+            s.traj_count = _ptr(tr.count)
+            s.tr_q, s.tr_qd, s.tr_tau, s.tr_cmd, s.tr_qref = (
+                block(cols, [f"{stem}{i}" for i in joints]).start for stem in ("q", "qd", "tau", "tau_cmd", "q_ref"))
+            s.tr_pose = block(cols, ["object_x", "object_y", "object_heading"]).start
+            s.tr_contact = block(cols, [f"contact{i}" for i in joints]).start
+            s.tr_signal = block(cols, [f"{loop.signal.column}{i}" for i in joints]).start
+        if self.truth is not None:
+            s.truth_on = 1
+            s.loaded_torque = _ptr(self._array(np.ascontiguousarray(self.truth.loaded_torque, dtype=float)))
+        if self.worst is not None:
+            s.worst_on = 1
+            s.worst, s.reached = _ptr(self.worst.worst), _ptr(self.worst._reached)
+
+    @staticmethod
+    def _object_layout(loop):
+        from ..physics.signals import ObjectLayout
+
+        return ObjectLayout.from_names(loop.sim.obj.output_names)
+
+    # -- one segment ----------------------------------------------------------------------
+    def _before(self, t_max: float) -> None:
+        """Point the C side at the sequence's current move and the observers' current buffers."""
+        s, loop = self.state, self.loop
+        sim, seq, m = loop.sim, loop.sequence, loop.sequence._move
+        s.t, s.t_max = sim.t, t_max
+        s.arm, s.obj = _fmu_face(sim.arm), _fmu_face(sim.obj)
+        s.kind, s.t0, s.duration = _MOVES[m.kind], m.t0, m.duration
+        s.joint, s.direction = m.joint, m.direction
+        s.q_ref, s.qd_ref, s.qdd_ref = _ptr(seq.q_ref), _ptr(seq.qd_ref), _ptr(seq.qdd_ref)
+        s.q_from = _ptr(m.q_from) if m.q_from is not None else 0
+        s.q_to = _ptr(m.q_to) if m.q_to is not None else 0
+        if m.kind == Phase.SWEEP:
+            f = m.profile
+            s.s_sign, s.s_dist, s.s_speed, s.s_ramp, s.s_T = f.sign, f.distance, f.speed, f.ramp, f.duration
+            det = seq.detector
+            s.thresholds, s.hold_steps = _ptr(det.thresholds), det.hold_steps
+            self._count[0], self._level[0] = det._count, det.level
+        signal = loop.signal
+        if s.signal == 0:
+            self._has_model[0] = signal._q_model is not None
+        else:
+            obs = signal.observer
+            s.o_r, s.o_p0, s.o_int, s.o_prev = _ptr(obs.r), _ptr(obs._p0), _ptr(obs._integral), _ptr(obs._prev)
+            s.o_base = _ptr(signal._base)
+            self._started[0] = obs._started
+        for arr in (seq.q_ref, seq.qd_ref, seq.qdd_ref):
+            assert arr.dtype == np.float64 and arr.flags.c_contiguous
+        if self.trajectory is not None:
+            block, fill = self.trajectory.table.open_block()
+            s.traj, s.traj_fill, s.traj_cap = _ptr(block), fill, len(block)
+        if self.truth is not None:
+            t_block, fill = self.truth._t.open_block()
+            m_block, _ = self.truth._marks.open_block()
+            f_block, _ = self.truth._flags.open_block()
+            s.truth_t, s.truth_marks, s.truth_flags = _ptr(t_block), _ptr(m_block), _ptr(f_block)
+            s.truth_fill, s.truth_cap = fill, len(t_block)
+
+    def _after(self) -> None:
+        """Hand what the C side changed back to the Python objects."""
+        s, loop = self.state, self.loop
+        sim = loop.sim
+        sim.t, sim.arm.t, sim.obj.t = s.t, s.arm.t, s.obj.t
+        m = loop.sequence._move
+        if m.kind == Phase.SWEEP:
+            det = loop.sequence.detector
+            det._count, det.level = int(self._count[0]), float(self._level[0])
+        signal = loop.signal
+        if s.signal == 0:
+            signal._q_model = signal.model._x[:loop.layout.n] if self._has_model[0] else None
+        else:
+            signal.observer._started = bool(self._started[0])
+        if self.trajectory is not None:
+            self.trajectory.table.filled(s.traj_fill)
+        if self.truth is not None:
+            for table in (self.truth._t, self.truth._marks, self.truth._flags):
+                table.filled(s.truth_fill)
+
+    def run_until_done(self, t_max: float, limit_name: str) -> None:
+        """:meth:`ControlLoop.run_until_done`, with the periods between events in C."""
+        from .loop import TimeLimit
+
+        loop, s = self.loop, self.state
+        while loop.sequence.phase != Phase.DONE:
+            if loop.sequence._move is None:
+                loop.period()
+                continue
+            self._before(t_max)
+            code = self.lib.seg_run(ctypes.byref(s))
+            self._after()
+            if code == BOUNDARY:
+                loop.period()
+            elif code == MEASURED:
+                loop.period(errors=self._errors.copy() if s.have_errors else None, measured=True)
+            elif code == TIME_LIMIT:
+                raise TimeLimit(f"simulated time reached {limit_name} = {t_max} s")
+            elif code == ERROR:
+                raise self._error()
+            elif code != BUFFER_FULL:
+                raise OctocosimError(f"compiled segment loop: unknown return code {code}")
+
+    def _error(self) -> Exception:
+        s = self.state
+        sim = self.loop.sim
+        inst = sim.arm if s.err_fmu == 0 else sim.obj
+        inst.t = s.err_t
+        k = s.err_kind
+        if k == 1:
+            return FMUError(f"{inst.label}: input {inst.input_names[s.err_index]} is {inst.inputs[s.err_index]} "
+                            f"at t={inst.t:.4f} s")
+        if k == 2:
+            return FMUError(f"{inst.label}: output {inst.output_names[s.err_index]} is "
+                            f"{inst.outputs[s.err_index]} at t={inst.t:.4f} s")
+        if k in (3, 4, 5):
+            what = _STATUS_WHAT.get(k) or f"doStep({inst.t:.4f}, {s.h:g})"
+            try:
+                inst.check(int(s.err_status), what)
+            except FMUError as e:
+                return e
+        return OctocosimError(f"compiled segment loop: a compiled function failed at t={s.err_t:.4f} s")

@@ -1,0 +1,106 @@
+"""The compiled segment loop (octocosim.run.compiled_loop) against the Python loop it replaces."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from octocosim.errors import FMUError
+from octocosim.files.scenario import load_scenario
+from octocosim.results.directory import run_scenario
+from octocosim.run.scenario_run import ScenarioRun, simulate
+
+from reference import SCENARIOS
+
+
+@pytest.fixture(scope="module")
+def python_loop_run(tmp_path_factory):
+    """The whole square_4link scenario with every period in Python (the session's full_run is compiled)."""
+    out = tmp_path_factory.mktemp("square_python_loop")
+    summary = run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False,
+                           overrides={"simulation.loop": "python"})
+    return summary, out
+
+
+def test_compiled_and_python_loops_run_the_same_square_4link(full_run, python_loop_run):
+    _, compiled, c_out = full_run
+    python, p_out = python_loop_run
+    assert compiled["status"] == python["status"] == "completed"
+    a = json.loads((c_out / "attempts.json").read_text())["attempts"]
+    b = json.loads((p_out / "attempts.json").read_text())["attempts"]
+    gaps = [np.max(np.hypot(*(np.array(x["true_points"]) - np.array(y["true_points"])).T)) for x, y in zip(a, b)]
+    assert len(a) == len(b) == 8 and max(gaps) <= 1e-9, gaps
+    # every contact declared at the same step, on the same joint, at the same angles
+    assert (c_out / "contacts.csv").read_text() == (p_out / "contacts.csv").read_text()
+    assert (c_out / "trajectory.csv").read_bytes() == (p_out / "trajectory.csv").read_bytes()
+    assert compiled["area_error_after_attempt"] == python["area_error_after_attempt"]
+    assert compiled["detection"] == python["detection"]
+
+
+@pytest.mark.parametrize("changes", [{"simulation.mode": "jacobi"}, {"simulation.order": ["object", "arm"]},
+                                     {"simulation.fmi_version": 3}], ids=["jacobi", "object_first", "fmi3"])
+def test_compiled_loop_matches_python_in_every_coupling_and_fmi_version(changes):
+    one = {"sequence.positions": 1, "sequence.attempts_per_position": 1, "simulation.record_every": 1, **changes}
+    a = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "python"})
+    b = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "compiled"})
+    assert a.status == b.status == "completed"
+    np.testing.assert_array_equal(a.trajectory.to_array(), b.trajectory.to_array())
+    np.testing.assert_array_equal(a.truth.flags, b.truth.flags)
+    np.testing.assert_array_equal(a.truth.loaded, b.truth.loaded)
+    assert [(d.t, d.joint) for d in a.detections] == [(d.t, d.joint) for d in b.detections]
+
+
+def test_compiled_loop_matches_python_with_the_momentum_observer():
+    one = {"sequence.positions": 1, "sequence.attempts_per_position": 1, "detection.method": "momentum_observer",
+           "simulation.record_every": 1}
+    a = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "python"})
+    b = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "compiled"})
+    np.testing.assert_array_equal(a.calibration.thresholds, b.calibration.thresholds)
+    np.testing.assert_array_equal(a.trajectory.to_array(), b.trajectory.to_array())
+    assert [(d.t, d.joint, d.level) for d in a.detections] == [(d.t, d.joint, d.level) for d in b.detections]
+
+
+def test_a_nan_inside_a_compiled_segment_stops_the_run_naming_the_fmu_the_variable_and_the_time():
+    """The controller's gain and torque limit on joint 3 are NaN (the saturation alone would turn one
+    NaN into the limit): its first command is NaN, and the compiled loop refuses it before the FMU
+    sees it, as the Python loop does."""
+    sc = load_scenario(SCENARIOS / "square_4link.yaml", overrides={"sequence.positions": 1})
+
+    class NaNGain(ScenarioRun):
+        def controller(self):
+            ctrl, signal = super().controller()
+            n = self.scene.n
+            ctrl._f.inputs[7][[2, 2 * n + 2]] = np.nan  # K and the torque limit of joint 3
+            return ctrl, signal
+
+    for loop in ("compiled", "python"):
+        run = NaNGain(sc.with_changes(**{"simulation.loop": loop, "detection.threshold": 1e-3}))
+        result = run.execute()
+        assert result.status == "failed"
+        assert result.stopped["reason"].startswith("arm: input tau_cmd[3] is nan at t=0.0000 s"), result.stopped
+
+
+def test_an_fmu_error_status_inside_a_segment_names_the_fmu_and_the_call():
+    """A co-simulation step the object FMU cannot take (its integrator may take one step per call)."""
+    import octocosim.run.scene as scene_mod
+
+    sc = load_scenario(SCENARIOS / "square_4link.yaml", overrides={"sequence.positions": 1,
+                                                                     "detection.threshold": 1e-3})
+    orig = scene_mod.Scene.object_start
+
+    def starved(self, pose):
+        return {**orig(self, pose), "solver.max_step": 1e-9}  # more steps than the FMU allows per call
+
+    scene_mod.Scene.object_start = starved
+    try:
+        result = ScenarioRun(sc).execute()
+    finally:
+        scene_mod.Scene.object_start = orig
+    assert result.status == "failed"
+    assert result.stopped["reason"].startswith("object: doStep(0.0000, 0.001) returned Error at t=0.0000 s"), \
+        result.stopped
+    assert "(the FMU says:" in result.stopped["reason"]
+    with pytest.raises(FMUError):
+        raise FMUError(result.stopped["reason"])
