@@ -156,7 +156,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run the ``octocosim`` command with `argv` (default ``sys.argv[1:]``).
 
     Returns the exit status instead of exiting, so tests call it in-process.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command line after the program name, e.g. ``["run", "scenarios/square_4link.yaml", "-q"]``.
     """
+
     from .errors import OctocosimError
 
     parser = build_parser()

@@ -18,7 +18,15 @@ BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", 
 
 
 def bench_cli(args) -> int:
-    """Run the benchmark named by ``args.name`` (or all of them)."""
+    """Run the benchmark named by ``args.name`` (or all of them).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``octocosim bench``'s arguments: ``name`` (a key of :data:`BENCHMARKS`, or ``'all'``) and
+        ``quick``; for ``run`` also ``scenario`` and ``modes`` (each may be absent or None).
+    """
+
     names = list(BENCHMARKS) if args.name == "all" else [args.name]
     status = 0
     for name in names:

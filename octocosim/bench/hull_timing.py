@@ -28,7 +28,15 @@ def _points(n: int, rng) -> np.ndarray:
 
 
 def run(quick: bool = False) -> int:
+    """Print the inverse convex hull's time for 1e3 to 1e6 points; returns 0.
+
+    Parameters
+    ----------
+    quick : bool
+        Best of 2 runs per size instead of 5.
+    """
     rng = np.random.default_rng(0)
+
     sizes = [10**3, 10**4, 10**5, 10**6]
     repeats = 2 if quick else 5
     prev = None

@@ -104,10 +104,12 @@ def mujoco_scene_xml(arm_spec, object_spec, object_pose, base_pose=(0.0, 0.0, 0.
         Mass, planar inertia, footprint, table mu and contact mu.
     object_pose, base_pose : (x, y, heading)
         Initial object centroid pose and arm base pose, world frame, m and rad.
-    dt, integrator : float, str
-        MuJoCo's time step (s) and integrator.
+    dt : float
+        MuJoCo's time step, s.
     height : float, optional
         Object height, m; default the file's ``height`` or :data:`DEFAULT_HEIGHT`.
+    integrator : str
+        MuJoCo's integrator.
 
     Returns
     -------
@@ -164,7 +166,34 @@ def mujoco_scene_xml(arm_spec, object_spec, object_pose, base_pose=(0.0, 0.0, 0.
 
 @dataclass
 class MujocoRun:
-    """What :func:`run_mujoco` measured; times in seconds, poses (x, y, heading)."""
+    """What :func:`run_mujoco` measured; times in seconds, poses (x, y, heading).
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    steps : int
+        Control periods stepped.
+    sim_time, wall_time : float
+        Simulated and wall-clock time, s.
+    split : dict
+        Wall time by part, s: ``'mujoco'`` (``mj_step``), ``'controller'``, ``'sequence'``,
+        ``'detector'`` (the contact scan) and ``'python'`` (the rest).
+    box_start, box_end : ndarray, shape (3,)
+        The object's pose at the start and at the end, m and rad.
+    contact_steps : int
+        Steps with at least one link-object contact.
+    first_contact : float
+        Simulated time of the first link-object contact, s; nan if none.
+    detections : int
+        Contacts the Octograsp sequence detected.
+    peak_torque_ratio : float
+        Largest ``|motor torque| / torque_limit`` over the recorded rows; nan if none were recorded.
+    mujoco_version : str
+        ``mujoco.__version__``.
+    extra : dict
+        Further results (see :func:`run_mujoco`).
+    """
 
     n: int
     steps: int
@@ -341,6 +370,17 @@ def run_case(n: int, seconds: float, dt: float = 1e-3, **options) -> MujocoRun:
 
     The initial joint angles are the scenario's first (seeded) draw, as ``octocosim run`` makes;
     `options` go to :func:`run_mujoco` (e.g. ``object_pose``, ``q0``, ``record_every``).
+
+    Parameters
+    ----------
+    n : int
+        Number of links, a key of :data:`CASES` (4 or 30).
+    seconds : float
+        Simulated time, s.
+    dt : float
+        Control period and MuJoCo step, s.
+    **options
+        Keywords for :func:`run_mujoco`; ``object_pose`` replaces the scenario's.
     """
     from ..files.object_file import load_object
     from ..files.scenario import load_scenario
@@ -366,6 +406,11 @@ def baseline_rows(quick: bool = False) -> list[dict]:
     Keys: ``links``, ``sim_s``, ``wall_s``, ``us_per_step``, ``rtf``, ``split_us`` (dict),
     ``box_moved_mm``, ``contact_steps``, ``detections``, ``mujoco``.  Each case is run once
     for 0.2 s first, so code generation and MuJoCo's first-call costs are not timed.
+
+    Parameters
+    ----------
+    quick : bool
+        Simulate 5 s per case instead of 20 s (4 links) and 40 s (30 links).
     """
     rows = []
     for n in CASES:
@@ -378,7 +423,14 @@ def baseline_rows(quick: bool = False) -> list[dict]:
 
 
 def run(quick: bool = False) -> int:
-    """Print the MuJoCo baseline table for 4 and 30 links; returns 0 (also when MuJoCo is missing)."""
+    """Print the MuJoCo baseline table for 4 and 30 links; returns 0 (also when MuJoCo is missing).
+
+    Parameters
+    ----------
+    quick : bool
+        Shorter runs, as :func:`baseline_rows`.
+    """
+
     try:
         import mujoco  # noqa: F401
     except ImportError:

@@ -20,7 +20,15 @@ SIZES = (4, 10, 30)
 
 
 def pinocchio_model(spec, gravity):
-    """The planar chain of `spec` as a Pinocchio model (revolute-Z joints)."""
+    """The planar chain of `spec` as a Pinocchio model (revolute-Z joints).
+
+    Parameters
+    ----------
+    spec : octocosim.files.arm_file.ArmSpec
+        The links: mass, centre of mass, inertia about z and length.
+    gravity : (gx, gy)
+        Gravity in the arm's plane, m/s2.
+    """
     import pinocchio as pin
 
     model = pin.Model()
@@ -39,7 +47,14 @@ def _per_call(fn, number: int, repeat: int) -> float:
 
 
 def run(quick: bool = False) -> int:
-    """Print the timings; returns 0."""
+    """Print the timings; returns 0.
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer calls per timing (2000 x 3 instead of 20000 x 7).
+    """
+
     import pinocchio as pin
 
     from ..physics.arm import example_arm

@@ -48,7 +48,19 @@ def run_in_process(scenario, mode: str, quick: bool) -> dict:
 
 
 def run(quick: bool = False, scenario=None, modes=None) -> int:
-    """Print the benchmark table; returns 0."""
+    """Print the benchmark table; returns 0.
+
+    Parameters
+    ----------
+    quick : bool
+        Each run makes one attempt at one position only.
+    scenario : path-like, optional
+        The scenario file; default ``scenarios/square_4link.yaml``.
+    modes : sequence of str, optional
+        The ``simulation.mode`` values to time; default gauss-seidel, jacobi and direct for the
+        default scenario, gauss-seidel only for another.
+    """
+
     scenario = Path(scenario) if scenario else _SCENARIO
     if modes is None:
         modes = ("gauss-seidel", "jacobi", "direct") if scenario == _SCENARIO else ("gauss-seidel",)

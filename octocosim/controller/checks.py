@@ -50,7 +50,23 @@ PAPER_SAMPLE_RATE = 100.0
 
 @dataclass
 class CheckRow:
-    """One line of a check's table; ``tolerance`` None means reported, not checked."""
+    """One line of a check's table; ``tolerance`` None means reported, not checked.
+
+    Parameters
+    ----------
+    name : str
+        What is checked.
+    target : float
+        The value aimed at; the error is ``measured / target - 1`` (nan if `target` is 0).
+    measured : float
+        The value found on the FMU.
+    model : float
+        The linear model's value; nan if there is none.
+    tolerance : float, optional
+        Largest relative error that passes.
+    unit : str
+        Unit of `target`, `measured` and `model`.
+    """
 
     name: str
     target: float
@@ -70,6 +86,11 @@ class CheckRow:
 
 def format_table(rows: list[CheckRow]) -> str:
     """The rows as an aligned text table.
+
+    Parameters
+    ----------
+    rows : list of CheckRow
+        The table's lines, in order.
 
     Examples
     --------
@@ -103,6 +124,26 @@ def check_impedance(arm, controller=None, out_dir=None, h: float = 0.001, stiffn
     `stiffnesses` (N/m, default the controller's ``tip_stiffness``) are each
     probed; the step response uses the controller's own stiffness.  Files go
     to `out_dir` if given.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm to check (its last joint is the one whose impedance is modelled).
+    controller : octocosim.files.scenario.ControllerConfig, optional
+        Gains; default the schema's defaults.
+    out_dir : path-like, optional
+        Directory for ``checks.csv``, the CSV records and the plots; nothing is written if None.
+    h : float
+        Communication step of the FMU, s.
+    stiffnesses : sequence of float, optional
+        Tip stiffnesses to probe, N/m.
+    levels : int
+        Force levels of each probe staircase (see
+        :func:`~octocosim.controller.tip_stiffness.static_stiffness`).
+    span : float
+        Largest tip displacement of the probe, m.
+    fmi_version : {2, 3}
+        FMI version of the arm FMU.
     """
     import control
 
@@ -185,6 +226,26 @@ def check_torque(arm, controller=None, out_dir=None, h: float = 0.001, joint: in
     """Torque-chirp checks (paper Figure 10) of `joint` (0-based, blocked) of `arm`.
 
     Runs the ``paper`` and ``control-rate`` chirps of the module docstring.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm to check.
+    controller : octocosim.files.scenario.ControllerConfig, optional
+        Gains; default the schema's defaults.
+    out_dir : path-like, optional
+        Directory for ``checks.csv``, the chirp records, ``bode.csv`` and the plots; nothing is
+        written if None.
+    h : float
+        Communication step of the FMU, s (the ``control-rate`` chirp's top frequency is ``0.05 / h`` Hz).
+    joint : int
+        The joint whose torque loop is checked, 0-based.
+    duration : float
+        Length of the ``paper`` chirp, s.
+    wide_duration : float
+        Length of the ``control-rate`` chirp, s.
+    fmi_version : {2, 3}
+        FMI version of the arm FMU.
     """
     from ..files.scenario import ControllerConfig
     from .impedance import impedance_gains
@@ -254,7 +315,15 @@ def _plot_torque(out: Path, results) -> None:
 
 
 def check_cli(args) -> int:
-    """``octocosim check {impedance,torque} [SCENARIO] -o DIR``; 0 if every check passes, else 1."""
+    """``octocosim check {impedance,torque} [SCENARIO] -o DIR``; 0 if every check passes, else 1.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``name`` (``'impedance'`` or ``'torque'``), ``scenario`` (a scenario file, or None for the
+        default arm, a 1 ms step and the default controller) and ``output`` (the directory).
+    """
+
     from ..physics.arm import load_arm
 
     h, fmi, controller = 0.001, 2, None

@@ -46,6 +46,13 @@ def tip_to_joint_stiffness(k_tip: float, lever: float | np.ndarray) -> float | n
     A small rotation ``dq`` moves a point at distance ``r`` by ``r dq``, and a
     force ``F`` there makes a torque ``F r``, so ``K = k r**2``.
 
+    Parameters
+    ----------
+    k_tip : float
+        Stiffness at the point, N/m, for motion at right angles to the lever.
+    lever : float or ndarray
+        Distance from the joint to the point, m.
+
     Examples
     --------
     >>> round(tip_to_joint_stiffness(20.0, 0.1), 12)
@@ -58,14 +65,40 @@ def tip_to_joint_stiffness(k_tip: float, lever: float | np.ndarray) -> float | n
 
 
 def joint_to_tip_stiffness(k_joint: float | np.ndarray, lever: float | np.ndarray) -> float | np.ndarray:
-    """Inverse of :func:`tip_to_joint_stiffness`: N.m/rad at a joint to N/m at `lever` m."""
+    """Inverse of :func:`tip_to_joint_stiffness`: N.m/rad at a joint to N/m at `lever` m.
+
+    Parameters
+    ----------
+    k_joint : float or ndarray
+        Joint stiffness, N.m/rad.
+    lever : float or ndarray
+        Distance from the joint to the point, m.
+    """
     out = np.asarray(k_joint, dtype=float) / np.square(lever)
     return float(np.round(out, 12)) if np.ndim(out) == 0 else out
 
 
 @dataclass(frozen=True)
 class ImpedanceGains:
-    """Per-joint impedance and torque-loop gains."""
+    """Per-joint impedance and torque-loop gains.
+
+    Parameters
+    ----------
+    stiffness : ndarray, shape (n,)
+        Joint stiffness K, N.m/rad.
+    damping : ndarray, shape (n,)
+        Joint damping B, N.m.s/rad.
+    inertia : ndarray, shape (n,)
+        The straight arm's inertia seen by each joint, the one `damping` is sized for, kg.m2.
+    torque_kp : float
+        Proportional gain of the torque loop, on the torque error (dimensionless).
+    torque_ki : float
+        Integral gain of the torque loop, 1/s.
+    torque_kd : float
+        Derivative gain of the torque loop, s.
+    torque_limit : ndarray, shape (n,)
+        Largest motor command, N.m.
+    """
 
     stiffness: np.ndarray  # N.m/rad
     damping: np.ndarray  # N.m.s/rad
@@ -79,6 +112,11 @@ class ImpedanceGains:
 def joint_levers(arm) -> np.ndarray:
     """Distance from each joint to the tip of the straight arm, m.
 
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its link lengths.
+
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm
@@ -89,7 +127,13 @@ def joint_levers(arm) -> np.ndarray:
 
 
 def free_joint_inertia(arm) -> np.ndarray:
-    """``1 / (M^-1)_jj`` of the straight arm: the inertia each joint moves with the others free, kg.m2."""
+    """``1 / (M^-1)_jj`` of the straight arm: the inertia each joint moves with the others free, kg.m2.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its mass matrix at ``q = 0``.
+    """
     return 1.0 / np.diag(np.linalg.inv(arm.mass_matrix(np.zeros(arm.n))))
 
 
@@ -110,6 +154,12 @@ def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0
         N/m at the tip of the straight arm, for every joint.
     damping_ratio : float
         Damping ratio of each joint's impedance about the straight arm.
+    torque_kp : float
+        Proportional gain of the torque loop (dimensionless).
+    torque_ki : float
+        Integral gain of the torque loop, 1/s.
+    torque_kd : float
+        Derivative gain of the torque loop, s.
     damping_inertia : {'held', 'free'}
         ``'held'``: the diagonal of the mass matrix, the inertia joint j moves
         when every other joint is held.  ``'free'``: ``1 / (M^-1)_jj``, the
@@ -139,7 +189,13 @@ def controller_function(arm):
     where ``state = [integral(e) (n), e_prev (n)]``, ``gains = [K (n), B (n),
     limit (n), kp, ki, kd, dt, feed_forward]`` and ``p`` is the arm's parameter
     vector.  Gains are inputs, so changing them needs no new compilation.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its number of joints and its recursive Newton-Euler function (the feed-forward).
     """
+
     import casadi as ca
 
     n = arm.n

@@ -82,6 +82,15 @@ def impedance_parameters(gains: ImpedanceGains, joint: int = 0, lever: float | N
 def target_impedance(mass: float, damping: float, stiffness: float) -> control.TransferFunction:
     """``Z(s) = M s**2 + B s + K``: force (torque) per unit displacement (rotation).
 
+    Parameters
+    ----------
+    mass : float
+        M, kg (kg.m2 for a rotation).
+    damping : float
+        B, N.s/m (N.m.s/rad).
+    stiffness : float
+        K, N/m (N.m/rad).
+
     Examples
     --------
     >>> z = target_impedance(0.1, 2.0, 20.0)
@@ -93,6 +102,11 @@ def target_impedance(mass: float, damping: float, stiffness: float) -> control.T
 
 def target_admittance(mass: float, damping: float, stiffness: float) -> control.TransferFunction:
     """``1 / Z(s)``: displacement per unit force; its DC gain is ``1 / K``.
+
+    Parameters
+    ----------
+    mass, damping, stiffness : float
+        M, B and K, as :func:`target_impedance`.
 
     Examples
     --------
@@ -315,6 +329,21 @@ def torque_loop(arm, gains: ImpedanceGains, joint: int = 0, q0=None, dt: float |
     experiment (Figure 10); the other joints keep their impedance.  With
     `block` the joint is held still, so the sensor reads the motor torque.
 
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    gains : ImpedanceGains
+    joint : int
+        The joint, 0-based.
+    q0 : array, optional
+        Operating configuration (default straight).
+    dt : float or None
+        Control period, s, or None for the continuous-time controller model (as :func:`closed_loop`).
+    friction : {'viscous', 'tangent'}
+        As :func:`linearise_plant`.
+    block : bool
+        Hold `joint` rigidly at `q0`.
+
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm
@@ -339,6 +368,18 @@ def static_tip_stiffness(arm, gains: ImpedanceGains, q0=None, direction=(0.0, 1.
     :func:`closed_loop`.  For one joint it is ``K / r**2``; joints in series
     add their compliances ``r_j**2 / K_j``, and the straight arm with
     :func:`~octocosim.controller.impedance.impedance_gains` presents its ``tip_stiffness``.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    gains : ImpedanceGains
+    q0 : array, optional
+        Configuration (default straight).
+    direction : (x, y)
+        World direction of the tip force and displacement; need not be a unit vector.
+    friction, blocked
+        As :func:`linearise_plant`; the controller is modelled in continuous time (DC gain).
+
 
     Examples
     --------

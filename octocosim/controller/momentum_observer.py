@@ -39,6 +39,11 @@ __all__ = ["momentum_function", "MomentumObserver"]
 def momentum_function(n: int):
     """``momentum(q, qd, p) -> (M(q) qd, beta(q, qd))`` as a :class:`casadi.Function`.
 
+    Parameters
+    ----------
+    n : int
+        Number of joints; ``p`` is the arm's parameter vector for `n` links.
+
     Examples
     --------
     >>> import numpy as np
@@ -120,14 +125,33 @@ class MomentumObserver:
         return self._mom.copy(), np.asarray(tau, dtype=float) - self._beta
 
     def reset(self, q, qd, tau) -> None:
-        """Start again from the measured state (e.g. after the arm is moved), assuming no contact."""
+        """Start again from the measured state (e.g. after the arm is moved), assuming no contact.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Joint angles (rad) and rates (rad/s).
+        tau : array_like, shape (n,)
+            Joint torque sensors, N.m.
+        """
         self._p0, self._prev = self._terms(q, qd, tau)
         self._integral[:] = 0.0
         self.r = np.zeros(self.n)
         self._started = True
 
     def update(self, q, qd, tau) -> np.ndarray:
-        """Take one period's measurement (angles, rates, joint torque sensors); returns the residual, N.m."""
+        """Take one period's measurement (angles, rates, joint torque sensors); returns the residual, N.m.
+
+        The first call after construction resets the observer instead (see :meth:`reset`).
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Joint angles (rad) and rates (rad/s).
+        tau : array_like, shape (n,)
+            Joint torque sensors, N.m.
+        """
+
         if not self._started:
             self.reset(q, qd, tau)
             return self.r

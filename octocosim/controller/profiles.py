@@ -19,6 +19,15 @@ __all__ = ["min_jerk", "smooth_sweep", "move_time"]
 def min_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float):
     """Minimum-jerk move from `q0` to `q1`: position, velocity, acceleration at time `t`.
 
+    Parameters
+    ----------
+    q0, q1 : ndarray
+        Start and end, rad.
+    duration : float
+        Length of the move, s.
+    t : float
+        Time since the start, s; before 0 the move is at `q0`, after `duration` at `q1`, at rest.
+
     Examples
     --------
     >>> p, v, a = min_jerk(np.array([0.0]), np.array([1.0]), 2.0, 1.0)
@@ -41,6 +50,15 @@ def smooth_sweep(distance: float, speed: float, ramp: float):
     Speed follows a cubic smoothstep over `ramp` seconds at each end, so the
     acceleration is continuous.  Returns ``(duration, f)`` where ``f(t)``
     gives distance, speed and acceleration at time `t`.
+
+    Parameters
+    ----------
+    distance : float
+        Signed length of the sweep (rad for a joint).
+    speed : float
+        Cruising speed, per second; lowered when the sweep is too short to reach it.
+    ramp : float
+        Duration of the speed-up and of the slow-down, s.
 
     Examples
     --------
@@ -90,6 +108,18 @@ def move_time(arm, q_from, q_to, fraction: float = 0.5, samples: int = 41) -> fl
 
     Returns 0.0 when the move needs no torque at all (nothing moves), and
     ``inf`` when gravity alone takes the whole budget.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its inverse dynamics and torque limits.
+    q_from, q_to : array_like, shape (n,)
+        Start and end of the move, rad.
+    fraction : float
+        Share of each motor's torque limit the move may use.
+    samples : int
+        Points along the path at which the torque is evaluated.
+
 
     Examples
     --------

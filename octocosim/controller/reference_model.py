@@ -21,6 +21,13 @@ __all__ = ["ReferenceModel", "reference_substeps"]
 def reference_substeps(arm, dt: float) -> int:
     """Runge-Kutta steps per period that :class:`ReferenceModel` needs for `arm` (see there).
 
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its joint friction and free joint inertias.
+    dt : float
+        Control period, s.
+
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm
@@ -102,6 +109,19 @@ class ReferenceModel:
         The detector calls it for every joint when a sweep begins; `joints`
         lets a caller re-take some joints (e.g. those held still) on any
         period while the rest run free.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau_meas : array_like, shape (n,)
+            Joint torque sensors, N.m; the model's motor torques are these plus the joint friction.
+        controller_state : array_like, shape (2 n,), optional
+            The controller's torque-loop memory (integral of the error, then the previous error, as
+            :attr:`~octocosim.controller.impedance.JointImpedanceController.state`).  With all joints
+            it defaults to zero; with `joints` the model's own is kept if it is None.
+        joints : sequence of int, optional
+            The joints to take, 0-based; default all.
         """
         n = self.n
         visc, coul, cv = self._friction
@@ -119,7 +139,14 @@ class ReferenceModel:
             self._st[n:][sel] = controller_state[n:][sel]
 
     def step(self, q_ref, qd_ref, qdd_ref) -> np.ndarray:
-        """Advance one period under the reference; returns the model's joint angles."""
+        """Advance one period under the reference; returns the model's joint angles.
+
+        Parameters
+        ----------
+        q_ref, qd_ref, qdd_ref : array_like, shape (n,)
+            Reference angles (rad), rates (rad/s) and accelerations (rad/s2).
+        """
+
         n = self.n
         self._refs[:n] = q_ref
         self._refs[n:2 * n] = qd_ref

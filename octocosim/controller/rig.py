@@ -73,7 +73,15 @@ class ArmRig:
     tip_velocity = property(lambda self: self.fmu.outputs[self._tip_v].copy(), doc="tip velocity, m/s")
 
     def step(self, tau_cmd, f_tip=(0.0, 0.0)) -> None:
-        """Hold `tau_cmd` and a world force `f_tip` (N) at the current tip point for one step."""
+        """Hold `tau_cmd` and a world force `f_tip` (N) at the current tip point for one step.
+
+        Parameters
+        ----------
+        tau_cmd : array_like, shape (n,)
+            Motor commands, N.m.
+        f_tip : (fx, fy)
+            World force on the tip, N, applied at the tip point of the step's start.
+        """
         u = self.fmu.inputs
         u[: self.n] = tau_cmd
         u[self._f] = f_tip
@@ -83,6 +91,7 @@ class ArmRig:
         self.t += self.h
 
     def free(self) -> None:
+        """Free the FMU instance (leaving a ``with`` block does it)."""
         self.fmu.free()
 
     def __enter__(self):
@@ -102,6 +111,16 @@ class TorqueDrive:
     derivative, output saturation.  Without an override it returns what
     the controller returns (the tests hold it to that).
 
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its inverse dynamics give the feed-forward.
+    gains : octocosim.controller.impedance.ImpedanceGains
+    dt : float
+        Control period, s.
+    feed_forward : bool
+        Add the computed torque of the reference motion.
+
     Examples
     --------
     >>> from octocosim.controller.impedance import impedance_gains
@@ -118,7 +137,9 @@ class TorqueDrive:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the torque loop's integral and previous error, and the last desired torque."""
         n = self.arm.n
+
         self.integral, self.prev_error, self.tau_des = np.zeros(n), np.zeros(n), np.zeros(n)
 
     def __call__(self, q, qd, tau_meas, q_ref, qd_ref, qdd_ref, tau_override=None) -> np.ndarray:

@@ -40,7 +40,25 @@ def _tip_mass(arm, q0, direction) -> float:
 
 @dataclass
 class StiffnessResult:
-    """Force against displacement of the tip pushed by a rigid probe, up then down."""
+    """Force against displacement of the tip pushed by a rigid probe, up then down.
+
+    Parameters
+    ----------
+    target : float
+        Static tip stiffness of the linear closed-loop model, N/m.
+    displacement : ndarray
+        Tip displacement at each hold (averaged over its end), m.
+    force : ndarray
+        Probe force on the tip at each hold, N.
+    rising : ndarray of bool
+        True where the hold was reached moving up, False moving down.
+    t : ndarray
+        Time of every step of the record, s.
+    trace_displacement : ndarray
+        Tip displacement at every step, m.
+    trace_force : ndarray
+        Probe force at every step, N.
+    """
 
     target: float  # N/m, from the linear closed-loop model
     displacement: np.ndarray  # m, tip displacement at each hold
@@ -82,6 +100,31 @@ def static_stiffness(arm, gains, span: float = 0.01, levels: int = 9, move: floa
     link of length L the force grows as ``tan`` of the angle: the fitted
     slope over ``+-span`` exceeds the tangent stiffness by about
     ``(span / L)**2 / 2`` (0.5 % for 10 mm on 0.1 m).
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm, held straight (``q = 0``) by its controller.
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The controller's gains.
+    span : float
+        Largest probe displacement either way, m.
+    levels : int
+        Probe positions from ``-span`` to ``span``.
+    move : float
+        Time to move between positions, s.
+    hold : float
+        Time held at each position, s.
+    average : float
+        Final part of each hold that is averaged, s.
+    h : float
+        Communication step and control period, s.
+    probe_ratio : float
+        Probe stiffness over the target stiffness.
+    fmi_version : {2, 3}
+        FMI version of the arm FMU.
+    parameters : dict, optional
+        Parameter values set on the arm FMU, by name (see :class:`~octocosim.controller.rig.ArmRig`).
     """
     from .linear_models import static_tip_stiffness
 
@@ -126,6 +169,17 @@ def static_stiffness(arm, gains, span: float = 0.01, levels: int = 9, move: floa
 def second_order_step(t, gain: float, wn: float, zeta: float) -> np.ndarray:
     """Step response of ``gain wn**2 / (s**2 + 2 zeta wn s + wn**2)`` at times `t` >= 0.
 
+    Parameters
+    ----------
+    t : array_like
+        Times since the step, s.
+    gain : float
+        Final value.
+    wn : float
+        Natural frequency, rad/s.
+    zeta : float
+        Damping ratio.
+
     Examples
     --------
     >>> import control
@@ -144,6 +198,13 @@ def second_order_step(t, gain: float, wn: float, zeta: float) -> np.ndarray:
 
 def fit_second_order(t, y) -> tuple[float, float, float]:
     """Least-squares ``(gain, wn, zeta)`` of a second-order step response.
+
+    Parameters
+    ----------
+    t : array_like
+        Times since the step, s.
+    y : array_like
+        The response at `t`; its last tenth is taken as the first guess of the final value.
 
     Examples
     --------
@@ -168,7 +229,24 @@ def fit_second_order(t, y) -> tuple[float, float, float]:
 
 @dataclass
 class StepResult:
-    """Response of one joint's tip to a force step, and the fitted second-order model."""
+    """Response of one joint's tip to a force step, and the fitted second-order model.
+
+    Parameters
+    ----------
+    joint : int
+        The joint, 0-based.
+    t : ndarray
+        Times since the step, s.
+    displacement : ndarray
+        Tip displacement along the force on the FMU, m.
+    model_displacement : ndarray
+        The same from the discrete linear closed-loop model, m.
+    wn_target, zeta_target : float
+        ``sqrt(K / M)`` (rad/s) and ``B / (2 sqrt(K M))`` of the joint's target impedance.
+    gain, wn, zeta : float
+        The fit to `displacement` (:func:`fit_second_order`): final value (m), natural frequency
+        (rad/s) and damping ratio.
+    """
 
     joint: int
     t: np.ndarray
@@ -199,7 +277,27 @@ def impedance_step(arm, gains, force: float | None = None, duration: float = 1.5
     ``M s**2 + B s + K`` (M the link's inertia about its joint), whose
     natural frequency ``sqrt(K / M)`` and damping ratio
     ``B / (2 sqrt(K M))`` are compared with a second-order fit.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm, straight.
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The controller's gains.
+    force : float, optional
+        Step force, N.
+    duration : float
+        Length of the record, s.
+    h : float
+        Communication step and control period, s.
+    friction : {'viscous', 'tangent'}
+        Friction of the linear model (see :func:`~octocosim.controller.linear_models.linearise_plant`).
+    fmi_version : {2, 3}
+        FMI version of the arm FMU.
+    parameters : dict, optional
+        Parameter values set on the arm FMU, by name (see :class:`~octocosim.controller.rig.ArmRig`).
     """
+
     from .linear_models import closed_loop, impedance_parameters
 
     n = arm.n

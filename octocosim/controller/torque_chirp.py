@@ -30,6 +30,13 @@ __all__ = ["chirp_signal", "chirp_response", "normalised_to_hz", "ChirpResult", 
 def normalised_to_hz(normalised: float, sample_rate: float) -> float:
     """Frequency in Hz of a normalised frequency in cycles per sample.
 
+    Parameters
+    ----------
+    normalised : float
+        Frequency, cycles per sample.
+    sample_rate : float
+        Samples per second, Hz.
+
     Examples
     --------
     >>> normalised_to_hz(0.05, 1000.0)
@@ -40,6 +47,17 @@ def normalised_to_hz(normalised: float, sample_rate: float) -> float:
 
 def chirp_signal(t, amplitude: float, f_top: float, duration: float):
     """Linear chirp ``A sin(phi(t))`` from 0 Hz to `f_top` over `duration`; returns (signal, phase, frequency).
+
+    Parameters
+    ----------
+    t : array_like
+        Times, s.
+    amplitude : float
+        A.
+    f_top : float
+        Instantaneous frequency at `duration`, Hz.
+    duration : float
+        Length of the sweep, s.
 
     Examples
     --------
@@ -59,6 +77,15 @@ def chirp_response(phase, u, y, cycles: float = 4.0):
     ``a sin(phase) + b cos(phase) + c`` for both signals; the ratio of the
     phasors ``a + j b`` is the frequency response at the window's mean
     instantaneous frequency (returned as its index range midpoint).
+
+    Parameters
+    ----------
+    phase : array_like
+        The chirp's phase at each sample, rad, rising.
+    u, y : array_like
+        Input and output at each sample.
+    cycles : float
+        Chirp cycles per window; a last, shorter window is dropped.
 
     Returns
     -------
@@ -92,7 +119,31 @@ def chirp_response(phase, u, y, cycles: float = 4.0):
 
 @dataclass
 class ChirpResult:
-    """A torque chirp: the record, the measured and modelled response, and the check."""
+    """A torque chirp: the record, the measured and modelled response, and the check.
+
+    Parameters
+    ----------
+    joint : int
+        Joint under test, 0-based.
+    amplitude : float
+        Chirp amplitude, N.m.
+    f_top : float
+        Frequency at the end of the sweep, Hz.
+    t : ndarray
+        Time of each control period, s.
+    tau_des, tau_meas, tau_cmd : ndarray
+        The joint's desired torque (the chirp), measured torque and motor command, N.m.
+    freq : ndarray
+        Frequency at each analysis window, Hz.
+    measured : ndarray of complex
+        Measured over desired torque at `freq`.
+    model : ndarray of complex
+        The same from the linear model (python-control ``frequency_response``).
+    cmd_peak_model : float
+        Largest command the linear model asks for over the sweep, N.m.
+    torque_limit : float
+        The joint's motor limit, N.m.
+    """
 
     joint: int
     amplitude: float
@@ -141,6 +192,21 @@ def deliverable_amplitude(arm, gains, joint: int, f_top: float, h: float = 0.001
     rises (it makes up the motor's lag); beyond the motor's limit the loop
     saturates and no linear model applies.
 
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    gains : octocosim.controller.impedance.ImpedanceGains
+    joint : int
+        Joint under test, 0-based, blocked.
+    f_top : float
+        Top of the sweep, Hz.
+    h : float
+        Control period, s.
+    margin : float
+        Fraction of the torque limit the modelled command may reach.
+    friction : {'viscous', 'tangent'}
+        As :func:`~octocosim.controller.linear_models.linearise_plant`.
+
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm
@@ -175,14 +241,23 @@ def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top:
         :func:`normalised_to_hz` for normalised frequencies).
     duration : float
         s.
+    h : float
+        Communication step and control period, s.
     cycles : float
         Chirp cycles per analysis window.
+    friction : {'viscous', 'tangent'}
+        Friction of the linear model (see :func:`~octocosim.controller.linear_models.linearise_plant`).
     f_min : float, optional
         Windows below this frequency (Hz) are dropped (default ``f_top / 20``).
     stop_factor : float
         Stiffening of the blocking stop (1: the arm's own, compliant stop,
         which lets the joint move a little, so friction shows).
+    fmi_version : {2, 3}
+        FMI version of the arm FMU.
+    parameters : dict, optional
+        Parameter values set on the arm FMU, by name (see :class:`ArmRig`).
     """
+
     gains = impedance_gains(arm) if gains is None else gains
     n = arm.n
     steps = int(round(duration / h))
