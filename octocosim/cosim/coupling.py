@@ -29,6 +29,13 @@ __all__ = ["CoupledPair", "CoSimulation", "connect_by_name", "impulse_names"]
 def connect_by_name(outputs: list[str], inputs: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs ``(out_idx, in_idx)`` of the outputs that feed inputs of the same name.
 
+    Parameters
+    ----------
+    outputs : list of str
+        Output names of one FMU.
+    inputs : list of str
+        Input names of the other; inputs without a namesake among `outputs` are left out.
+
     Examples
     --------
     >>> connect_by_name(["a", "b", "c"], ["c", "x", "a"])
@@ -114,6 +121,8 @@ class CoSimulation(CoupledPair):
         commands, the rest are fed from the object's outputs by name.
     h : float
         Communication step, s.
+    n_cmd : int
+        Number of motor commands, the arm's first inputs.
     mode : {'gauss-seidel', 'jacobi'}
     order : tuple of {'arm', 'object'}
         Gauss-Seidel order.
@@ -176,7 +185,13 @@ class CoSimulation(CoupledPair):
                 self.arm.inputs[self._p_in] = self.obj.outputs[self._p_out]
 
     def step(self, tau_cmd: np.ndarray) -> None:
-        """Advance both FMUs by one communication step with motor command `tau_cmd`."""
+        """Advance both FMUs by one communication step with motor command `tau_cmd`.
+
+        Parameters
+        ----------
+        tau_cmd : array_like, shape (n_cmd,)
+            Motor commands held over the step, N.m.
+        """
         arm, obj, h = self.arm, self.obj, self.h
         arm.inputs[: self.n_cmd] = tau_cmd
         if self.mode == "jacobi":
@@ -203,7 +218,15 @@ class CoSimulation(CoupledPair):
         self.t += h
 
     def reset_arm(self, start_values: dict) -> None:
-        """Re-initialise the arm (e.g. at a new base position) at the current time."""
+        """Re-initialise the arm (e.g. at a new base position) at the current time.
+
+        Parameters
+        ----------
+        start_values : dict
+            The arm FMU's start values by variable name (parameters and initial states, e.g.
+            ``base.x`` or ``q[1]``); see :meth:`octocosim.fmu.instance.FMUInstance.reset`.
+        """
+
         self.arm.reset(start_values, self.t)
         self._push_arm_to_object()
         self.obj.write_inputs()

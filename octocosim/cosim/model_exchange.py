@@ -26,6 +26,18 @@ class ModelExchangeSimulation(CoupledPair):
     `rtol`, absolute `atol`) integrates the joint state vector of both FMUs;
     its step size carries over from one communication interval to the next.
     The motor command is held constant over each interval.
+
+    Parameters
+    ----------
+    arm, obj : FMUInstance
+        Model-exchange instances; the arm's first `n_cmd` inputs are the motor commands, the
+        rest are fed from the object's outputs by name.
+    h : float
+        Communication step (the control period), s.
+    n_cmd : int
+        Number of motor commands.
+    rtol, atol : float
+        Relative and absolute tolerance of the solver's error control, per state.
     """
 
     _A = [[], [1 / 5], [3 / 40, 9 / 40], [44 / 45, -56 / 15, 32 / 9],
@@ -78,7 +90,13 @@ class ModelExchangeSimulation(CoupledPair):
         return out
 
     def step(self, tau_cmd: np.ndarray) -> None:
-        """Integrate over one communication interval with the motor command held."""
+        """Integrate over one communication interval with the motor command held.
+
+        Parameters
+        ----------
+        tau_cmd : array_like, shape (n_cmd,)
+            Motor commands, N.m.
+        """
         self.arm.inputs[: self.n_cmd] = tau_cmd
         t_end = self.t + self.h
         t, x = self.t, self.x
@@ -103,7 +121,15 @@ class ModelExchangeSimulation(CoupledPair):
         self._eval(t_end, x)
 
     def reset_arm(self, start_values: dict) -> None:
-        """Re-initialise the arm FMU at the current time and take its new states."""
+        """Re-initialise the arm FMU at the current time and take its new states.
+
+        Parameters
+        ----------
+        start_values : dict
+            The arm FMU's start values by variable name, as for
+            :meth:`octocosim.cosim.coupling.CoSimulation.reset_arm`.
+        """
+
         self.arm.reset(start_values, self.t)
         self.x = np.concatenate([self._get_states(self.arm), self.x[self.na:]])
         self._eval(self.t, self.x)

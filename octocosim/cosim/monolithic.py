@@ -30,6 +30,16 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
     ``x`` stacks the arm's and the object's states; ``tau`` is the motor
     command held over the step; ``ya``, ``yo`` are both models' outputs at
     the end of the step.
+
+    Parameters
+    ----------
+    arm_model, object_model : OdeModel
+        Coupled by variable name: every object input must be an arm output; the arm's inputs that
+        no object output feeds are the motor commands ``tau_cmd[i]``, first.
+    h : float
+        Step, s.
+    substeps : int
+        Classical Runge-Kutta steps per `h`.
     """
     na, no = len(arm_model.states), len(object_model.states)
     n_cmd = sum(1 for v in arm_model.inputs if v.name.startswith("tau_cmd["))
@@ -117,7 +127,13 @@ class DirectSimulation:
         self.object_outputs = yo
 
     def step(self, tau_cmd: np.ndarray) -> None:
-        """Advance by one step with the motor command held."""
+        """Advance by one step with the motor command held.
+
+        Parameters
+        ----------
+        tau_cmd : array_like
+            Motor commands, N.m.
+        """
         f = self._f
         f.inputs[1][:] = tau_cmd
         f()
@@ -127,7 +143,14 @@ class DirectSimulation:
         self.t += self.h
 
     def reset_arm(self, arm_start: dict) -> None:
-        """New arm parameters and state (e.g. a new base position); the object keeps its state."""
+        """New arm parameters and state (e.g. a new base position); the object keeps its state.
+
+        Parameters
+        ----------
+        arm_start : dict
+            Start values by name (parameters and initial states); the arm model's defaults for the rest.
+        """
+
         f = self._f
         f.inputs[2][:] = self._values(self.arm_model.parameters, arm_start)
         x = f.inputs[0].copy()
