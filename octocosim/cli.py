@@ -162,7 +162,6 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         The command line after the program name, e.g. ``["run", "scenarios/square_4link.yaml", "-q"]``.
     """
-
     from .errors import OctocosimError
 
     parser = build_parser()

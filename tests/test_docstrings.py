@@ -1,15 +1,15 @@
 """Every public callable has a numpydoc docstring whose ``Parameters`` section matches its signature.
 
-In the manner of python-control's ``docstrings_test.py``: walk the package, take the names each module
-lists in ``__all__`` and defines itself, and compare the documented parameters with
+In the manner of python-control's ``docstrings_test.py``: walk the package, take the names each
+module lists in ``__all__`` and defines itself, and compare the documented parameters with
 ``inspect.signature``.  Checked are functions, classes (the parameters of their own ``__init__``,
-a dataclass's fields included, documented in the class docstring) and the public methods,
-class methods and static methods of those classes; properties are attributes, not callables, and
-are exempt.  A method without a docstring of its own inherits the one of the method it overrides,
-as ``inspect.getdoc`` and Sphinx do.  Parameters whose names start with ``_`` are private, as in
-python-control, and need not be documented; ``*args`` and ``**kwargs`` may be documented (as
-``*args``, ``**kwargs``) or left out.  The sections are parsed here, with numpydoc's layout rules,
-so the check needs no extra dependency.
+a dataclass's fields included, documented in the class docstring) and the public methods, class
+methods and static methods of those classes.  Exempt are properties (attributes, not callables)
+and functions a library puts in a class (pydantic's ``model_post_init``).  A method without a
+docstring of its own inherits the one of the method it overrides, as ``inspect.getdoc`` and Sphinx
+do.  Parameters whose names start with ``_`` are private, as in python-control, and need not be
+documented; ``*args`` and ``**kwargs`` may be documented (as ``*args``, ``**kwargs``) or left out.
+The sections are parsed here, with numpydoc's layout rules, so the check needs no extra dependency.
 """
 
 from __future__ import annotations
@@ -64,7 +64,8 @@ def _callables():
                     bound = not isinstance(value, staticmethod)
                     if isinstance(value, (staticmethod, classmethod)):
                         value = value.__func__
-                    if inspect.isfunction(value):
+                    # pydantic adds functions of its own (model_post_init) to a model's namespace
+                    if inspect.isfunction(value) and value.__module__ == module.__name__:
                         found.append((f"{label}.{key}", value, inspect.getdoc(getattr(obj, key)), bound))
     return found
 

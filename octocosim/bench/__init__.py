@@ -26,7 +26,6 @@ def bench_cli(args) -> int:
         ``octocosim bench``'s arguments: ``name`` (a key of :data:`BENCHMARKS`, or ``'all'``) and
         ``quick``; for ``run`` also ``scenario`` and ``modes`` (each may be absent or None).
     """
-
     names = list(BENCHMARKS) if args.name == "all" else [args.name]
     status = 0
     for name in names:

@@ -138,7 +138,6 @@ def run(quick: bool = False) -> int:
     quick : bool
         Fewer timed steps (300 x 3 instead of 3000 x 5), and no cold build of the 30-link object FMU.
     """
-
     number, repeat = (300, 3) if quick else (3000, 5)
     print("-- build time, FMI 2.0 co-simulation (first: empty cache; cached: second request) --")
     _build_times((4, 30), skip_cold_object_above=4 if quick else None)

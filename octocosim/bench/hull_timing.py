@@ -36,7 +36,6 @@ def run(quick: bool = False) -> int:
         Best of 2 runs per size instead of 5.
     """
     rng = np.random.default_rng(0)
-
     sizes = [10**3, 10**4, 10**5, 10**6]
     repeats = 2 if quick else 5
     prev = None

@@ -430,7 +430,6 @@ def run(quick: bool = False) -> int:
     quick : bool
         Shorter runs, as :func:`baseline_rows`.
     """
-
     try:
         import mujoco  # noqa: F401
     except ImportError:

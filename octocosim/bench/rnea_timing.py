@@ -54,7 +54,6 @@ def run(quick: bool = False) -> int:
     quick : bool
         Fewer calls per timing (2000 x 3 instead of 20000 x 7).
     """
-
     import pinocchio as pin
 
     from ..physics.arm import example_arm

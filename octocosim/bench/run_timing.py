@@ -60,7 +60,6 @@ def run(quick: bool = False, scenario=None, modes=None) -> int:
         The ``simulation.mode`` values to time; default gauss-seidel, jacobi and direct for the
         default scenario, gauss-seidel only for another.
     """
-
     scenario = Path(scenario) if scenario else _SCENARIO
     if modes is None:
         modes = ("gauss-seidel", "jacobi", "direct") if scenario == _SCENARIO else ("gauss-seidel",)

@@ -323,7 +323,6 @@ def check_cli(args) -> int:
         ``name`` (``'impedance'`` or ``'torque'``), ``scenario`` (a scenario file, or None for the
         default arm, a 1 ms step and the default controller) and ``output`` (the directory).
     """
-
     from ..physics.arm import load_arm
 
     h, fmi, controller = 0.001, 2, None

@@ -195,7 +195,6 @@ def controller_function(arm):
     arm : octocosim.physics.arm.Arm
         Its number of joints and its recursive Newton-Euler function (the feed-forward).
     """
-
     import casadi as ca
 
     n = arm.n

@@ -380,7 +380,6 @@ def static_tip_stiffness(arm, gains: ImpedanceGains, q0=None, direction=(0.0, 1.
     friction, blocked
         As :func:`linearise_plant`; the controller is modelled in continuous time (DC gain).
 
-
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm

@@ -151,7 +151,6 @@ class MomentumObserver:
         tau : array_like, shape (n,)
             Joint torque sensors, N.m.
         """
-
         if not self._started:
             self.reset(q, qd, tau)
             return self.r

@@ -120,7 +120,6 @@ def move_time(arm, q_from, q_to, fraction: float = 0.5, samples: int = 41) -> fl
     samples : int
         Points along the path at which the torque is evaluated.
 
-
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm

@@ -146,7 +146,6 @@ class ReferenceModel:
         q_ref, qd_ref, qdd_ref : array_like, shape (n,)
             Reference angles (rad), rates (rad/s) and accelerations (rad/s2).
         """
-
         n = self.n
         self._refs[:n] = q_ref
         self._refs[n:2 * n] = qd_ref

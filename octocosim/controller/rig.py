@@ -139,7 +139,6 @@ class TorqueDrive:
     def reset(self) -> None:
         """Forget the torque loop's integral and previous error, and the last desired torque."""
         n = self.arm.n
-
         self.integral, self.prev_error, self.tau_des = np.zeros(n), np.zeros(n), np.zeros(n)
 
     def __call__(self, q, qd, tau_meas, q_ref, qd_ref, qdd_ref, tau_override=None) -> np.ndarray:

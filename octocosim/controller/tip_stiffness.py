@@ -297,7 +297,6 @@ def impedance_step(arm, gains, force: float | None = None, duration: float = 1.5
     parameters : dict, optional
         Parameter values set on the arm FMU, by name (see :class:`~octocosim.controller.rig.ArmRig`).
     """
-
     from .linear_models import closed_loop, impedance_parameters
 
     n = arm.n

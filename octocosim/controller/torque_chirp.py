@@ -257,7 +257,6 @@ def torque_chirp(arm, gains=None, joint: int = 0, amplitude: float = 1.0, f_top:
     parameters : dict, optional
         Parameter values set on the arm FMU, by name (see :class:`ArmRig`).
     """
-
     gains = impedance_gains(arm) if gains is None else gains
     n = arm.n
     steps = int(round(duration / h))

@@ -226,7 +226,6 @@ class CoSimulation(CoupledPair):
             The arm FMU's start values by variable name (parameters and initial states, e.g.
             ``base.x`` or ``q[1]``); see :meth:`octocosim.fmu.instance.FMUInstance.reset`.
         """
-
         self.arm.reset(start_values, self.t)
         self._push_arm_to_object()
         self.obj.write_inputs()

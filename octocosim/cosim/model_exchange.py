@@ -129,7 +129,6 @@ class ModelExchangeSimulation(CoupledPair):
             The arm FMU's start values by variable name, as for
             :meth:`octocosim.cosim.coupling.CoSimulation.reset_arm`.
         """
-
         self.arm.reset(start_values, self.t)
         self.x = np.concatenate([self._get_states(self.arm), self.x[self.na:]])
         self._eval(self.t, self.x)

@@ -150,7 +150,6 @@ class DirectSimulation:
         arm_start : dict
             Start values by name (parameters and initial states); the arm model's defaults for the rest.
         """
-
         f = self._f
         f.inputs[2][:] = self._values(self.arm_model.parameters, arm_start)
         x = f.inputs[0].copy()

@@ -147,7 +147,13 @@ class ArmSpec(BaseModel):
         return len(self.links)
 
     def link_array(self, field: str) -> np.ndarray:
-        """Values of one per-link field, links 1..n, as an array."""
+        """Values of one per-link field, links 1..n, as an array.
+
+        Parameters
+        ----------
+        field : str
+            A key of :data:`LINK_FIELDS`, e.g. ``'length'``.
+        """
         return np.array([getattr(lk, field) for lk in self.links], dtype=float)
 
     def parameter_vector(self, base_pose=(0.0, 0.0, 0.0), gravity=(0.0, 0.0)) -> np.ndarray:
@@ -173,6 +179,11 @@ class ArmSpec(BaseModel):
 def arm_parameter_names(n: int) -> list[str]:
     """Names of the arm parameter vector for `n` links (FMI structured names, 1-based).
 
+    Parameters
+    ----------
+    n : int
+        Number of links.
+
     Examples
     --------
     >>> names = arm_parameter_names(2)
@@ -185,6 +196,11 @@ def arm_parameter_names(n: int) -> list[str]:
 
 def load_arm_spec(path: str | os.PathLike) -> ArmSpec:
     """Read and validate an arm file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The arm file (YAML).
 
     Raises
     ------

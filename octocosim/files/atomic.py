@@ -25,6 +25,13 @@ def new_file_beside(path: str | os.PathLike, suffix: str = ".tmp") -> tuple[int,
     tool's output gets, 0666 less the umask (0644 under the usual 022), so the
     file renamed into place is as readable as one written directly.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file the temporary one stands in for; it is created in the same directory.
+    suffix : str
+        End of the temporary file's name.
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -52,6 +59,13 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
     Nothing is left at `path` if the block raises (or is interrupted).  The
     file's mode follows the umask, as a plain ``open(path, "w")`` would give.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target; missing parent directories are created.
+    mode : str
+        Mode of the file object yielded, as for :func:`open` (``"w"`` or ``"wb"``).
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -77,7 +91,15 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
-    """Write `data` as indented JSON, atomically; returns the path."""
+    """Write `data` as indented JSON, atomically; returns the path.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target.
+    data : object
+        JSON-serialisable data; numpy arrays and scalars and paths are converted.
+    """
     with atomic_write(path) as f:
         json.dump(data, f, indent=2, default=_json_default)
         f.write("\n")
@@ -98,6 +120,15 @@ def _json_default(obj: Any) -> Any:
 
 def write_csv_atomic(path: str | os.PathLike, header: list[str], rows: Iterable) -> Path:
     """Write a CSV file atomically: `header`, then one line per row (floats to 9 significant digits).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target.
+    header : list of str
+        Column names.
+    rows : iterable of sequence
+        The rows, each as many values as `header` has names.
 
     Examples
     --------

@@ -169,6 +169,14 @@ def _signed_area(v: np.ndarray) -> float:
 def is_convex(vertices: Sequence[Sequence[float]], tol: float = 1e-12) -> bool:
     """Whether a simple polygon (either orientation) is convex.
 
+    Parameters
+    ----------
+    vertices : sequence of (x, y)
+        The outline, in order.
+    tol : float
+        Smallest cross product of consecutive edges, relative to the square of the largest
+        coordinate, that counts as a turn; collinear vertices make the polygon not convex.
+
     Examples
     --------
     >>> is_convex([(0, 0), (1, 0), (1, 1), (0, 1)])
@@ -234,6 +242,11 @@ def polygon_mass_properties(vertices: Sequence[Sequence[float]]) -> tuple[float,
     ``mass * J / area`` and the mean radius is the lever arm of the table
     friction torque under uniform pressure.
 
+    Parameters
+    ----------
+    vertices : sequence of (x, y)
+        A simple polygon, either orientation, m.
+
     Examples
     --------
     >>> area, c, J, rbar = polygon_mass_properties([(0, 0), (2, 0), (2, 2), (0, 2)])
@@ -263,6 +276,11 @@ def convex_decomposition(vertices: Sequence[Sequence[float]]) -> list[np.ndarray
     Each step cuts at a reflex vertex along the interior diagonal that leaves
     the fewest reflex vertices, so an L comes out as two quadrilaterals.
     Pieces are counter-clockwise.
+
+    Parameters
+    ----------
+    vertices : sequence of (x, y)
+        A simple polygon, either orientation; a convex one is returned whole.
 
     Examples
     --------
@@ -328,7 +346,13 @@ class ObjectSpec(BaseModel):
 
     @classmethod
     def from_dict(cls, data: dict) -> "ObjectSpec":
-        """Validate a dict (as read from YAML); raises ModelFileError like :func:`load_object`."""
+        """Validate a dict (as read from YAML); raises ModelFileError like :func:`load_object`.
+
+        Parameters
+        ----------
+        data : dict
+            The fields of an object file.
+        """
         from .validation import format_validation_errors
 
         try:
@@ -410,7 +434,13 @@ class ObjectSpec(BaseModel):
         return self._props()[3]
 
     def polygon(self, pose: Sequence[float] = (0.0, 0.0, 0.0)):
-        """The true shape (shapely geometry) with its centroid at ``pose = (x, y, heading)``."""
+        """The true shape (shapely geometry) with its centroid at ``pose = (x, y, heading)``.
+
+        Parameters
+        ----------
+        pose : (x, y, heading)
+            World position of the centroid (m) and heading (rad).
+        """
         from shapely import affinity
         from shapely.geometry import Point, Polygon
 
@@ -431,6 +461,15 @@ class ObjectSpec(BaseModel):
         ``overrides`` replace values by variable name, with ``[`` ``]`` ``.``
         spelt ``_`` (e.g. ``table_mu=0.0``, ``gravity=0.0``).
 
+        Parameters
+        ----------
+        n_links : int
+            Number of arm links the object model serves.
+        link_radius : float or sequence of float
+            Contact capsule radius of every link, or of each, m.
+        **overrides : float
+            Values that replace the file's, by spelt name.
+
         Examples
         --------
         >>> spec = ObjectSpec.from_dict({"name": "c", "mass": 0.2, "shape": {"kind": "circle", "radius": 0.05}})
@@ -448,7 +487,13 @@ class ObjectSpec(BaseModel):
         return np.array(values, float)
 
     def parameter_items(self, n_links: int, link_radius: float | Sequence[float] = 0.01) -> list[tuple[str, float]]:
-        """(name, value) pairs of the object model's parameters, in order."""
+        """(name, value) pairs of the object model's parameters, in order.
+
+        Parameters
+        ----------
+        n_links, link_radius
+            As :meth:`parameter_vector`.
+        """
         radii = [float(link_radius)] * n_links if np.isscalar(link_radius) else [float(r) for r in link_radius]
         if len(radii) != n_links:
             raise ValueError(f"parameter_vector: {len(radii)} link radii for {n_links} links")
@@ -470,6 +515,11 @@ class ObjectSpec(BaseModel):
 
 def load_object(path) -> ObjectSpec:
     """Read and validate an object file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The object file (YAML).
 
     Raises
     ------

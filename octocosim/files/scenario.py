@@ -207,7 +207,13 @@ class Scenario(_Strict):
         return self._source.parent if self._source else Path(".")
 
     def resolve(self, field: str) -> Path:
-        """Absolute path of the ``arm`` or ``object`` file."""
+        """Absolute path of the ``arm`` or ``object`` file.
+
+        Parameters
+        ----------
+        field : {'arm', 'object'}
+            The field holding the path, relative to the scenario file's directory.
+        """
         return (self.base_dir / getattr(self, field)).resolve()
 
     def with_changes(self, **overrides) -> "Scenario":
@@ -299,7 +305,13 @@ def scenario_schema() -> dict:
 
 
 def schema_cli(args) -> int:
-    """``octocosim schema``: print or write the JSON Schema."""
+    """``octocosim schema``: print or write the JSON Schema.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``output``: the file to write, or None to print to standard output.
+    """
     text = json.dumps(scenario_schema(), indent=2) + "\n"
     if args.output:
         from .atomic import atomic_write

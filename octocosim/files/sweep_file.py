@@ -130,6 +130,11 @@ def load_sweep(path) -> tuple[SweepFile, list[dict]]:
     Every problem is reported at once, one line each: unknown keys, fields
     that are not scenario fields, and values the scenario rejects.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The sweep file (YAML); its ``scenario`` is relative to it.
+
     Raises
     ------
     ScenarioError
@@ -196,6 +201,14 @@ def _draw(dist, rng: np.random.Generator, base_value):
 
 def expand_sweep(sweep: SweepFile, base) -> list[dict]:
     """The dotted-key overrides of every run, in a fixed order.
+
+    Parameters
+    ----------
+    sweep : SweepFile
+        The validated sweep.
+    base : octocosim.files.scenario.Scenario or None
+        The base scenario: the mean of a ``normal`` field that gives none.  Only random sweeps
+        with such fields read it.
 
     Examples
     --------
