@@ -37,6 +37,30 @@ class FmuVariable:
     position within its group; ``dependencies`` (for derivatives and outputs)
     and ``initial_dependencies`` list the value references the variable
     depends on, from the CasADi Jacobian sparsity.
+
+    Parameters
+    ----------
+    name : str
+        FMI structured name, e.g. ``q[1]`` or ``der(q[1])``.
+    vr : int
+        Value reference.
+    group : str
+        The variable's group (above).
+    index : int
+        Position within `group`.
+    start : float or int or None
+        Start value; None for derivatives and outputs, which are computed.
+    unit : str
+        SI unit, ``''`` if none.
+    description : str
+        One line for ``modelDescription.xml``.
+    dependencies : tuple of int
+        Value references the variable depends on.
+    initial_dependencies : tuple of int
+        Value references it depends on during initialisation.
+    declared : bool
+        Whether ``modelDescription.xml`` lists it; the solver settings exist in the C
+        configuration of every variant but are declared for co-simulation only.
     """
 
     name: str
@@ -53,7 +77,19 @@ class FmuVariable:
 
 @dataclass
 class GeneratedCode:
-    """The generated C sources and the variable table of one FMU variant."""
+    """The generated C sources and the variable table of one FMU variant.
+
+    Parameters
+    ----------
+    functions_c : str
+        ``ocs_functions.c``, the CasADi-generated model functions.
+    config_h : str
+        ``ocs_config.h``, sizes, value references and start values for the C wrappers.
+    variables : list of FmuVariable
+        The variable table, by value reference.
+    token : str
+        The GUID (FMI 2.0) or instantiation token (FMI 3.0): a digest of the code and the table.
+    """
 
     functions_c: str
     config_h: str
@@ -63,6 +99,15 @@ class GeneratedCode:
 
 def model_identifier(model: OdeModel, fmi_version: int, kind: str) -> str:
     """The FMI model identifier, a C identifier, e.g. ``arm_4link_fmi2_cs``.
+
+    Parameters
+    ----------
+    model : OdeModel
+        Its ``name`` gives the stem.
+    fmi_version : {2, 3}
+        FMI version.
+    kind : {'cs', 'me'}
+        Co-simulation or model exchange.
 
     Examples
     --------

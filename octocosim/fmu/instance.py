@@ -55,6 +55,26 @@ class Fmi2Calls(_Calls):
 
     @staticmethod
     def instantiate(md, kind: str, unzipdir: str, label: str, on_log):
+        """Load the FMU's library and instantiate it (logging off; `on_log` still receives messages).
+
+        Parameters
+        ----------
+        md : fmpy.model_description.ModelDescription
+            The FMU's model description.
+        kind : {'cs', 'me'}
+            Co-simulation or model exchange.
+        unzipdir : str
+            Directory the FMU archive was extracted into.
+        label : str
+            Instance name.
+        on_log : callable
+            Called as ``on_log(status, message)`` for each message the FMU logs.
+
+        Returns
+        -------
+        Fmi2Calls
+            The call table of the new instance.
+        """
         from fmpy import fmi2
         from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
@@ -69,6 +89,17 @@ class Fmi2Calls(_Calls):
         return calls
 
     def initialize(self, t0: float, set_start, model_exchange: bool) -> None:
+        """Initialise at `t0`: `set_start` sets the start values, then initialisation mode is entered and left.
+
+        Parameters
+        ----------
+        t0 : float
+            Start time, s.
+        set_start : callable
+            Sets the start values when called with no arguments.
+        model_exchange : bool
+            Also settle the discrete states and enter continuous-time mode.
+        """
         from fmpy.fmi2 import fmi2EventInfo, fmi2True
 
         self.fmu.setupExperiment(startTime=t0)
@@ -83,38 +114,117 @@ class Fmi2Calls(_Calls):
             self.fmu.enterContinuousTimeMode()
 
     def setter(self, vr, n: int, values):
-        """A zero-argument call that sets the reals `values` (n) at `vr`; returns the status."""
+        """A zero-argument call that sets the reals `values` (n) at `vr`; returns the status.
+
+        Parameters
+        ----------
+        vr : ctypes array of c_uint
+            Value references.
+        n : int
+            Number of values.
+        values : ctypes pointer or array of c_double
+            The values, read again at every call.
+        """
         return functools.partial(self.dll.fmi2SetReal, self.c, vr, n, values)
 
     def getter(self, vr, n: int, values):
-        """A zero-argument call that reads the reals at `vr` into `values`; returns the status."""
+        """A zero-argument call that reads the reals at `vr` into `values`; returns the status.
+
+        Parameters
+        ----------
+        vr : ctypes array of c_uint
+            Value references.
+        n : int
+            Number of values.
+        values : ctypes pointer or array of c_double
+            Where the values go, at every call.
+        """
         return functools.partial(self.dll.fmi2GetReal, self.c, vr, n, values)
 
     def do_step(self, t: float, h: float) -> int:
+        """Co-simulation: one step from `t`; returns the status.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point, s.
+        h : float
+            Communication step, s.
+        """
         return self.dll.fmi2DoStep(self.c, t, h, 1)
 
     def reset(self) -> int:
+        """Reset the instance to its state after instantiation; returns the status."""
         return self.dll.fmi2Reset(self.c)
 
     def set_time(self, t: float) -> int:
+        """Model exchange: set the time; returns the status.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
         return self.dll.fmi2SetTime(self.c, t)
 
     def get_continuous_states(self, x, n: int) -> int:
+        """Model exchange: read the continuous states into `x`; returns the status.
+
+        Parameters
+        ----------
+        x : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
         return self.dll.fmi2GetContinuousStates(self.c, x, n)
 
     def set_continuous_states(self, x, n: int) -> int:
+        """Model exchange: set the continuous states from `x`; returns the status.
+
+        Parameters
+        ----------
+        x : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
         return self.dll.fmi2SetContinuousStates(self.c, x, n)
 
     def get_derivatives(self, dx, n: int) -> int:
+        """Model exchange: read the state derivatives into `dx`; returns the status.
+
+        Parameters
+        ----------
+        dx : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
         return self.dll.fmi2GetDerivatives(self.c, dx, n)
 
     def get_state(self):
+        """A copy of the FMU's state, made by the FMU; fmpy raises if the call fails."""
         return self.fmu.getFMUstate()
 
     def set_state(self, state) -> None:
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : object
+            The FMU state handle.
+        """
         self.fmu.setFMUstate(state)
 
     def free_state(self, state) -> None:
+        """Release a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : object
+            The FMU state handle.
+        """
         self.fmu.freeFMUstate(state)
 
 
@@ -125,6 +235,26 @@ class Fmi3Calls(_Calls):
 
     @staticmethod
     def instantiate(md, kind: str, unzipdir: str, label: str, on_log):
+        """Load the FMU's library and instantiate it (logging off; `on_log` still receives messages).
+
+        Parameters
+        ----------
+        md : fmpy.model_description.ModelDescription
+            The FMU's model description.
+        kind : {'cs', 'me'}
+            Co-simulation or model exchange.
+        unzipdir : str
+            Directory the FMU archive was extracted into.
+        label : str
+            Instance name.
+        on_log : callable
+            Called as ``on_log(status, message)`` for each message the FMU logs.
+
+        Returns
+        -------
+        Fmi3Calls
+            The call table of the new instance.
+        """
         from fmpy import fmi3
 
         cls = fmi3.FMU3Slave if kind == "cs" else fmi3.FMU3Model
@@ -139,6 +269,17 @@ class Fmi3Calls(_Calls):
         return calls
 
     def initialize(self, t0: float, set_start, model_exchange: bool) -> None:
+        """Initialise at `t0`: `set_start` sets the start values, then initialisation mode is entered and left.
+
+        Parameters
+        ----------
+        t0 : float
+            Start time, s.
+        set_start : callable
+            Sets the start values when called with no arguments.
+        model_exchange : bool
+            Also settle the discrete states and enter continuous-time mode.
+        """
         set_start()
         self.fmu.enterInitializationMode(startTime=t0)
         self.fmu.exitInitializationMode()
@@ -147,38 +288,117 @@ class Fmi3Calls(_Calls):
             self.fmu.enterContinuousTimeMode()
 
     def setter(self, vr, n: int, values):
-        """A zero-argument call that sets the float64s `values` (n) at `vr`; returns the status."""
+        """A zero-argument call that sets the float64s `values` (n) at `vr`; returns the status.
+
+        Parameters
+        ----------
+        vr : ctypes array of c_uint
+            Value references.
+        n : int
+            Number of values.
+        values : ctypes pointer or array of c_double
+            The values, read again at every call.
+        """
         return functools.partial(self.dll.fmi3SetFloat64, self.c, vr, n, values, n)
 
     def getter(self, vr, n: int, values):
-        """A zero-argument call that reads the float64s at `vr` into `values`; returns the status."""
+        """A zero-argument call that reads the float64s at `vr` into `values`; returns the status.
+
+        Parameters
+        ----------
+        vr : ctypes array of c_uint
+            Value references.
+        n : int
+            Number of values.
+        values : ctypes pointer or array of c_double
+            Where the values go, at every call.
+        """
         return functools.partial(self.dll.fmi3GetFloat64, self.c, vr, n, values, n)
 
     def do_step(self, t: float, h: float) -> int:
+        """Co-simulation: one step from `t`; returns the status.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point, s.
+        h : float
+            Communication step, s.
+        """
         return self.dll.fmi3DoStep(self.c, t, h, True, *self._flag_refs)
 
     def reset(self) -> int:
+        """Reset the instance to its state after instantiation; returns the status."""
         return self.dll.fmi3Reset(self.c)
 
     def set_time(self, t: float) -> int:
+        """Model exchange: set the time; returns the status.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
         return self.dll.fmi3SetTime(self.c, t)
 
     def get_continuous_states(self, x, n: int) -> int:
+        """Model exchange: read the continuous states into `x`; returns the status.
+
+        Parameters
+        ----------
+        x : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
         return self.dll.fmi3GetContinuousStates(self.c, x, n)
 
     def set_continuous_states(self, x, n: int) -> int:
+        """Model exchange: set the continuous states from `x`; returns the status.
+
+        Parameters
+        ----------
+        x : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
         return self.dll.fmi3SetContinuousStates(self.c, x, n)
 
     def get_derivatives(self, dx, n: int) -> int:
+        """Model exchange: read the state derivatives into `dx`; returns the status.
+
+        Parameters
+        ----------
+        dx : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
         return self.dll.fmi3GetContinuousStateDerivatives(self.c, dx, n)
 
     def get_state(self):
+        """A copy of the FMU's state, made by the FMU; fmpy raises if the call fails."""
         return self.fmu.getFMUState()
 
     def set_state(self, state) -> None:
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : object
+            The FMU state handle.
+        """
         self.fmu.setFMUState(state)
 
     def free_state(self, state) -> None:
+        """Release a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : object
+            The FMU state handle.
+        """
         self.fmu.freeFMUState(state)
 
 
@@ -283,7 +503,13 @@ class FMUInstance:
         self.read_outputs()
 
     def set_values(self, values: dict) -> None:
-        """Set real variables by name (parameters, start values, inputs)."""
+        """Set real variables by name (parameters, start values, inputs).
+
+        Parameters
+        ----------
+        values : dict
+            Variable name to value.
+        """
         if not values:
             return
         names = list(values)
@@ -292,20 +518,42 @@ class FMUInstance:
         self.check(self.calls.setter(vr, len(names), val)(), "set start values")
 
     def get_values(self, names: list[str]) -> np.ndarray:
-        """Current values of the real variables `names`."""
+        """Current values of the real variables `names`.
+
+        Parameters
+        ----------
+        names : list of str
+            Variable names.
+        """
         vr = (ctypes.c_uint * len(names))(*[self.vr[n] for n in names])
         val = (ctypes.c_double * len(names))()
         self.check(self.calls.getter(vr, len(names), val)(), "get values")
         return np.array(val[:])
 
     def reset(self, start_values: dict, t0: float) -> None:
-        """Reset the instance and initialise it again with new start values at `t0`."""
+        """Reset the instance and initialise it again with new start values at `t0`.
+
+        Parameters
+        ----------
+        start_values : dict
+            Name to value, as for :meth:`initialize`.
+        t0 : float
+            Start time, s.
+        """
         self.check(self.calls.reset(), "reset")
         self.initialize(start_values, t0)
 
     # -- every step -------------------------------------------------------------
     def check(self, status: int, what: str) -> None:
-        """Raise :class:`FMUError` for a status worse than Warning, with the FMU's last message."""
+        """Raise :class:`FMUError` for a status worse than Warning, with the FMU's last message.
+
+        Parameters
+        ----------
+        status : int
+            An FMI status (see :data:`STATUS_NAMES`).
+        what : str
+            The call, for the message.
+        """
         if status > 1:
             said = f" (the FMU says: {self.log[-1]})" if self.log else ""
             raise FMUError(f"{self.label}: {what} returned {STATUS_NAMES.get(status, status)} "
@@ -334,7 +582,13 @@ class FMUInstance:
             raise FMUError(f"{self.label}: output {self.output_names[k]} is {self.outputs[k]} at t={self.t:.4f} s")
 
     def do_step(self, h: float) -> None:
-        """Advance a co-simulation FMU by `h` and read its outputs."""
+        """Advance a co-simulation FMU by `h` and read its outputs.
+
+        Parameters
+        ----------
+        h : float
+            Communication step, s.
+        """
         st = self.calls.do_step(self.t, h)
         if st > 1:
             self.check(st, f"doStep({self.t:.4f}, {h:g})")
@@ -351,20 +605,44 @@ class FMUInstance:
         return hit[1]
 
     def set_time(self, t: float) -> None:
-        """Model exchange: set the instance's time."""
+        """Model exchange: set the instance's time.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
         self.t = t
         self.check(self.calls.set_time(t), "setting time")
 
     def get_continuous_states(self, x: np.ndarray) -> None:
-        """Model exchange: read the continuous states into the float64 array `x`."""
+        """Model exchange: read the continuous states into the float64 array `x`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
         self.check(self.calls.get_continuous_states(self._pointer(x), len(x)), "getting states")
 
     def set_continuous_states(self, x: np.ndarray) -> None:
-        """Model exchange: set the continuous states from the float64 array `x`."""
+        """Model exchange: set the continuous states from the float64 array `x`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
         self.check(self.calls.set_continuous_states(self._pointer(x), len(x)), "setting states")
 
     def get_derivatives(self, dx: np.ndarray) -> None:
-        """Model exchange: read the state derivatives into the float64 array `dx`."""
+        """Model exchange: read the state derivatives into the float64 array `dx`.
+
+        Parameters
+        ----------
+        dx : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
         self.check(self.calls.get_derivatives(self._pointer(dx), len(dx)), "getting derivatives")
 
     # -- rollback ---------------------------------------------------------------
@@ -373,14 +651,26 @@ class FMUInstance:
         return self.calls.get_state(), self.t
 
     def set_state(self, state) -> None:
-        """Restore a state from :meth:`get_state`; the next step repeats bit for bit."""
+        """Restore a state from :meth:`get_state`; the next step repeats bit for bit.
+
+        Parameters
+        ----------
+        state : tuple
+            ``(FMU state handle, time)`` as :meth:`get_state` returns it.
+        """
         handle, t = state
         self.calls.set_state(handle)
         self.t = t
         self.read_outputs()
 
     def free_state(self, state) -> None:
-        """Release a state from :meth:`get_state`."""
+        """Release a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : tuple
+            ``(FMU state handle, time)`` as :meth:`get_state` returns it.
+        """
         self.calls.free_state(state[0])
 
     def free(self) -> None:

@@ -61,6 +61,11 @@ def unit_base(unit: str) -> tuple[dict[str, int], float] | None:
     ``.``, each a symbol with an optional integer exponent, divisors after
     ``/``.
 
+    Parameters
+    ----------
+    unit : str
+        The unit string.
+
     Examples
     --------
     >>> unit_base("N.m")
@@ -145,6 +150,24 @@ def _role(v: FmuVariable) -> dict[str, str | None]:
 def model_description_xml(model: OdeModel, variables: list[FmuVariable], fmi_version: int, kind: str,
                           identifier: str, token: str, source_file: str) -> str:
     """The ``modelDescription.xml`` text of one FMU variant.
+
+    Parameters
+    ----------
+    model : OdeModel
+        Its name and description head the file.
+    variables : list of FmuVariable
+        The variable table (``generate_code(...).variables``); only the declared ones are listed.
+    fmi_version : {2, 3}
+        FMI version.
+    kind : {'cs', 'me'}
+        Co-simulation or model exchange.
+    identifier : str
+        The model identifier (:func:`~octocosim.fmu.c_sources.model_identifier`), the name of the
+        shared library.
+    token : str
+        The GUID (FMI 2.0) or instantiation token (FMI 3.0).
+    source_file : str
+        The C file under ``sources/`` that builds the FMU (listed by FMI 2.0 only).
 
     Examples
     --------
@@ -252,6 +275,13 @@ def model_description_xml(model: OdeModel, variables: list[FmuVariable], fmi_ver
 
 def build_description_xml(identifier: str, source_file: str) -> str:
     """``sources/buildDescription.xml`` (FMI 3.0 format; FMI 2.0 FMUs carry it too).
+
+    Parameters
+    ----------
+    identifier : str
+        The model identifier.
+    source_file : str
+        The one C translation unit under ``sources/``.
 
     Examples
     --------

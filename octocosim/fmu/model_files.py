@@ -98,6 +98,16 @@ def _link_radii(link_radius, n: int) -> list[float]:
 def arm_link_radii(path: str | os.PathLike) -> list[float]:
     """The capsule radius of each link of an arm file, or of a scenario file's arm.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An arm file or a scenario file.
+
+    Raises
+    ------
+    ModelFileError
+        If the file is neither, with the problems of both readings.
+
     Examples
     --------
     >>> models = Path(__file__).resolve().parents[2] / "models"
@@ -128,6 +138,21 @@ def export_fmu(path: str | os.PathLike, fmi_version: int = 2, kind: str = "cs", 
 
     `n_links` and `link_radius` apply to object files (:func:`load_model_file`).
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An arm or an object file.
+    fmi_version : {2, 3}
+        FMI version.
+    kind : {'cs', 'me'}
+        Co-simulation or model exchange.
+    out_dir : str or os.PathLike
+        Directory the ``.fmu`` is written into.
+    n_links : int, optional
+        Object files: the number of arm links served (default 4).
+    link_radius : float or sequence of float, optional
+        Object files: the links' capsule radii, m (default 0.01 m).
+
     Examples
     --------
     >>> import tempfile
@@ -145,6 +170,20 @@ def export_ssp(arm_path: str | os.PathLike, object_path: str | os.PathLike, out_
     The object serves the arm's links with the arm's capsule radii.
     `inputs` holds arm inputs no connection feeds, the commanded torques
     ``tau_cmd[i]``, at the given values (default 0); see :func:`build_ssp`.
+
+    Parameters
+    ----------
+    arm_path : str or os.PathLike
+        The arm file.
+    object_path : str or os.PathLike
+        The object file.
+    out_dir : str or os.PathLike
+        Directory the ``.ssp`` is written into.
+    object_pose : (x, y, heading), optional
+        Initial object pose, m and rad; default
+        :func:`~octocosim.fmu.ssp.default_object_pose`.
+    inputs : dict, optional
+        Arm input name to value, e.g. ``{"tau_cmd[1]": 0.3}`` (N.m).
     """
     from ..files.object_file import load_object
     from ..physics.arm import arm_parameter, load_arm
@@ -164,6 +203,13 @@ def export_cli(args) -> int:
     For an object file, ``--arm FILE`` (an arm or a scenario file) gives the
     link count and the capsule radii of that arm, ``--arm-radius R`` the
     radius (overriding the arm's).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``model`` (the model file), ``fmi``, ``kind``, ``output`` (the directory), ``n_links``,
+        ``ssp`` (the object file to couple the arm MODEL to, or None) and, optionally, ``arm``
+        and ``arm_radius``.
     """
     n_links, radius = args.n_links, getattr(args, "arm_radius", None)
     if getattr(args, "arm", None):

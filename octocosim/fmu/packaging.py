@@ -40,6 +40,11 @@ _CFLAGS = "-O2"
 def platform_dir(fmi_version: int) -> str:
     """The ``binaries/`` subdirectory for this machine (``linux64`` / ``x86_64-linux``).
 
+    Parameters
+    ----------
+    fmi_version : {2, 3}
+        FMI 2.0 names platforms by system and word size, FMI 3.0 by architecture and system.
+
     Examples
     --------
     >>> platform_dir(2) in ("linux64", "darwin64", "win64", "linux32", "win32")

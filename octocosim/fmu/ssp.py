@@ -50,6 +50,11 @@ def connections(arm: OdeModel, obj: OdeModel) -> list[tuple[str, str, str, str]]
 
     An output of one model feeds the input of the other with the same name.
 
+    Parameters
+    ----------
+    arm, obj : OdeModel
+        The two models; their elements are named ``'arm'`` and ``'object'``.
+
     Examples
     --------
     >>> from types import SimpleNamespace as N
@@ -67,7 +72,13 @@ def connections(arm: OdeModel, obj: OdeModel) -> list[tuple[str, str, str, str]]
 
 
 def default_object_pose(arm: OdeModel) -> tuple[float, float, float]:
-    """A pose beside the straight arm, clear of it: half its reach along it, a third of it aside."""
+    """A pose beside the straight arm, clear of it: half its reach along it, a third of it aside.
+
+    Parameters
+    ----------
+    arm : OdeModel
+        The arm model; its chain points at its start values (base pose included) give the reach.
+    """
     y = np.array(arm.out(arm.x0, arm.u0, arm.p0)).ravel()
     xs = [y[arm.index("outputs", v.name)] for v in arm.outputs if v.name.startswith("point[")]
     pts = np.array(xs).reshape(-1, 2)
@@ -199,6 +210,11 @@ def ssp_parameter_set(ssp: str | os.PathLike):
     fmpy's :func:`fmpy.ssp.simulate_ssp` reads the parameter bindings but
     applies only the ``parameter_set`` it is given, with names prefixed by
     the component name; this collects the bindings in that form.
+
+    Parameters
+    ----------
+    ssp : str or os.PathLike
+        The ``.ssp`` file.
     """
     from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 

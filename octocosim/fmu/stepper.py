@@ -87,13 +87,25 @@ class FmuStepper:
         return self.instance.log
 
     def step(self, h: float) -> np.ndarray:
-        """Set :attr:`u`, advance by `h`, read the outputs into :attr:`y` and return it."""
+        """Set :attr:`u`, advance by `h`, read the outputs into :attr:`y` and return it.
+
+        Parameters
+        ----------
+        h : float
+            Communication step, s.
+        """
         self.instance.write_inputs()
         self.instance.do_step(h)
         return self.instance.outputs
 
     def get(self, names: list[str]) -> np.ndarray:
-        """Current values of the real variables `names`."""
+        """Current values of the real variables `names`.
+
+        Parameters
+        ----------
+        names : list of str
+            Variable names, any of the FMU's real variables.
+        """
         return self.instance.get_values(names)
 
     def get_state(self):
@@ -101,11 +113,23 @@ class FmuStepper:
         return self.instance.get_state()
 
     def set_state(self, state) -> None:
-        """Restore a state from :meth:`get_state`; the next step repeats bit for bit."""
+        """Restore a state from :meth:`get_state`; the next step repeats bit for bit.
+
+        Parameters
+        ----------
+        state : tuple
+            As :meth:`get_state` returns it.
+        """
         self.instance.set_state(state)
 
     def free_state(self, state) -> None:
-        """Release a state from :meth:`get_state`."""
+        """Release a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : tuple
+            As :meth:`get_state` returns it.
+        """
         self.instance.free_state(state)
 
     def close(self) -> None:
