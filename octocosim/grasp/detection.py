@@ -37,15 +37,61 @@ class DetectorSignal(Protocol):
 
     unit: str
 
-    def reset(self, q, qd, tau) -> None: ...
+    def reset(self, q, qd, tau) -> None:
+        """The arm was (re)placed, untouched, at the measured state.
 
-    def measure(self, q, qd, tau) -> Optional[np.ndarray]: ...
+        Parameters
+        ----------
+        q, qd : ndarray, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau : ndarray, shape (n,)
+            Joint torque sensors, N.m.
+        """
 
-    def restart(self, q, qd, tau, controller_state) -> None: ...
+    def measure(self, q, qd, tau) -> Optional[np.ndarray]:
+        """The errors at this period, one per joint in :attr:`unit`, or None while there is no prediction.
 
-    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None: ...
+        Parameters
+        ----------
+        q, qd : ndarray, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau : ndarray, shape (n,)
+            Joint torque sensors, N.m.
+        """
 
-    def recorded(self, q) -> np.ndarray: ...
+    def restart(self, q, qd, tau, controller_state) -> None:
+        """A joint begins to sweep.
+
+        Parameters
+        ----------
+        q, qd : ndarray, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau : ndarray, shape (n,)
+            Joint torque sensors, N.m.
+        controller_state : ndarray, shape (2 n,)
+            The controller's torque-loop memory
+            (:attr:`~octocosim.controller.impedance.JointImpedanceController.state`).
+        """
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        """After the controller, with the references of the period.
+
+        Parameters
+        ----------
+        q_ref, qd_ref, qdd_ref : ndarray, shape (n,)
+            Reference angles (rad), rates (rad/s) and accelerations (rad/s2).
+        sweeping : bool
+            Whether a joint sweeps in this period.
+        """
+
+    def recorded(self, q) -> np.ndarray:
+        """The trajectory's detection columns for this period, one per joint.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,)
+            Measured joint angles, rad.
+        """
 
 
 class ModelSignal:
@@ -76,23 +122,61 @@ class ModelSignal:
         self._q_model = None
 
     def reset(self, q, qd, tau) -> None:
-        """The arm was (re)placed, untouched, at the measured state."""
+        """The arm was (re)placed, untouched, at the measured state.
+
+        Parameters
+        ----------
+        q, qd, tau : ndarray, shape (n,)
+            Measured angles, rates and torques (unused: the model waits for :meth:`restart`).
+        """
         self._q_model = None
 
     def measure(self, q, qd, tau):
-        """The errors at this period (None while the model has no prediction)."""
+        """The errors at this period (None while the model has no prediction).
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,)
+            Measured joint angles, rad.
+        qd, tau : ndarray, shape (n,)
+            Measured rates and torques (unused).
+        """
         return None if self._q_model is None else self._q_model - q
 
     def restart(self, q, qd, tau, controller_state) -> None:
-        """A sweep begins: the model takes the measured state."""
+        """A sweep begins: the model takes the measured state.
+
+        Parameters
+        ----------
+        q, qd : ndarray, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau : ndarray, shape (n,)
+            Joint torque sensors, N.m.
+        controller_state : ndarray, shape (2 n,)
+            The controller's torque-loop memory, which the model's controller takes over.
+        """
         self.model.sync(q, qd, tau, controller_state)
 
     def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
-        """After the controller: predict the next period, only while a joint sweeps."""
+        """After the controller: predict the next period, only while a joint sweeps.
+
+        Parameters
+        ----------
+        q_ref, qd_ref, qdd_ref : ndarray, shape (n,)
+            Reference angles (rad), rates (rad/s) and accelerations (rad/s2).
+        sweeping : bool
+            Whether a joint sweeps in this period.
+        """
         self._q_model = self.model.step(q_ref, qd_ref, qdd_ref) if sweeping else None
 
     def recorded(self, q) -> np.ndarray:
-        """The trajectory's detection columns: the model's angles (the measured ones when idle)."""
+        """The trajectory's detection columns: the model's angles (the measured ones when idle).
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,)
+            Measured joint angles, rad.
+        """
         return q if self._q_model is None else self._q_model.copy()
 
 
@@ -123,19 +207,62 @@ class ObserverSignal:
         self._base = np.zeros(arm.n)
 
     def reset(self, q, qd, tau) -> None:
+        """The arm was (re)placed, untouched: the observer starts again there, reading no contact.
+
+        Parameters
+        ----------
+        q, qd : ndarray, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau : ndarray, shape (n,)
+            Joint torque sensors, N.m.
+        """
         self.observer.reset(q, qd, tau)
         self._base = self.observer.r.copy()
 
     def measure(self, q, qd, tau):
+        """Update the observer; the errors are minus the change of its residual since the sweep began, N.m.
+
+        Parameters
+        ----------
+        q, qd : ndarray, shape (n,)
+            Measured joint angles (rad) and rates (rad/s).
+        tau : ndarray, shape (n,)
+            Joint torque sensors, N.m.
+        """
         return self._base - self.observer.update(q, qd, tau)
 
     def restart(self, q, qd, tau, controller_state) -> None:
+        """A sweep begins: the errors count from the present residual.
+
+        Parameters
+        ----------
+        q, qd, tau : ndarray, shape (n,)
+            Measured angles, rates and torques (unused).
+        controller_state : ndarray
+            The controller's torque-loop memory (unused).
+        """
         self._base = self.observer.r.copy()
 
     def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        """Nothing to do: the observer reads measurements only.
+
+        Parameters
+        ----------
+        q_ref, qd_ref, qdd_ref : ndarray, shape (n,)
+            The period's references (unused).
+        sweeping : bool
+            Whether a joint sweeps (unused).
+        """
         pass  # the observer only reads measurements
 
     def recorded(self, q) -> np.ndarray:
+        """The trajectory's detection columns: the observer's residual, the estimated external torques, N.m.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,)
+            Measured joint angles (unused).
+        """
         return self.observer.r.copy()
 
 
@@ -203,6 +330,7 @@ class ContactDetector:
         self.level = 0.0
 
     def reset(self) -> None:
+        """Forget the periods counted over threshold."""
         self._count = 0
 
     def update(self, joint: int, errors: np.ndarray) -> bool:

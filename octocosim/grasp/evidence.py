@@ -42,7 +42,7 @@ __all__ = ["Contact", "Evidence", "Localisation", "localise_contact"]
 class Contact:
     """One contact: a point on the object's boundary at time `t`.
 
-    Attributes
+    Parameters
     ----------
     point : ndarray, shape (2,)
         World position (m).
@@ -206,6 +206,11 @@ class Evidence:
     def free_space(self, attempt: int | None = None):
         """The swept free space (world frame) of one attempt, or of all.
 
+        Parameters
+        ----------
+        attempt : int, optional
+            The attempt; default all of them.
+
         Returns
         -------
         shapely geometry
@@ -269,23 +274,47 @@ class Evidence:
         return con
 
     def times(self, attempt: int | None = None) -> np.ndarray:
-        """Times of the kept configurations of one attempt (or all), in order of addition."""
+        """Times of the kept configurations of one attempt (or all), in order of addition.
+
+        Parameters
+        ----------
+        attempt : int, optional
+            The attempt; default all of them.
+        """
         keys = sorted(self._times) if attempt is None else [int(attempt)]
         return np.array([t for a in keys for t in self._times.get(a, [])], dtype=float)
 
     def contact_points(self, attempt: int | None = None) -> np.ndarray:
-        """(m, 2) contact positions of one attempt (or all), in insertion order."""
+        """(m, 2) contact positions of one attempt (or all), in insertion order.
+
+        Parameters
+        ----------
+        attempt : int, optional
+            The attempt; default all of them.
+        """
         pts = [c.point for c in self.contacts if attempt is None or c.attempt == attempt]
         return np.array(pts, dtype=float).reshape(-1, 2)
 
     def contact_normals(self, attempt: int | None = None) -> np.ndarray:
-        """(m, 2) outward normals in the order of :meth:`contact_points`; NaN where unknown."""
+        """(m, 2) outward normals in the order of :meth:`contact_points`; NaN where unknown.
+
+        Parameters
+        ----------
+        attempt : int, optional
+            The attempt; default all of them.
+        """
         nan = np.full(2, np.nan)
         return np.array([nan if c.normal is None else c.normal for c in self.contacts
                          if attempt is None or c.attempt == attempt], dtype=float).reshape(-1, 2)
 
     def contact_uncertainties(self, attempt: int | None = None) -> np.ndarray:
-        """(m,) contact uncertainties, in the order of :meth:`contact_points`."""
+        """(m,) contact uncertainties, in the order of :meth:`contact_points`.
+
+        Parameters
+        ----------
+        attempt : int, optional
+            The attempt; default all of them.
+        """
         return np.array([c.uncertainty for c in self.contacts if attempt is None or c.attempt == attempt], float)
 
 
@@ -293,7 +322,7 @@ class Evidence:
 class Localisation:
     """Result of :func:`localise_contact`; unpacks as ``(link, s, point, force, residual)``.
 
-    Attributes
+    Parameters
     ----------
     link : int
         Link carrying the contact (1-based).

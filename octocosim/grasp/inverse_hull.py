@@ -50,7 +50,7 @@ _INSIDE_TOL = 1e-12
 class HullResult:
     """Result of :func:`inverse_convex_hull`.
 
-    Attributes
+    Parameters
     ----------
     polygon : shapely.Polygon or None
         2-D only: the model of the object, vertices in counter-clockwise

@@ -88,6 +88,11 @@ def area_error(generated, actual) -> float:
 def intersection_over_union(generated, actual) -> float:
     """Area of intersection over area of union (1 is perfect, 0 disjoint).
 
+    Parameters
+    ----------
+    generated, actual : shapely geometry, HullResult (2-D) or (n, 2) vertices
+        The model and the true shape.
+
     Examples
     --------
     >>> from shapely import box
@@ -173,6 +178,11 @@ def volume_error(generated, actual) -> float:
     as convex hulls of their points; a HullResult by the convex hull of its
     chosen points (its own facets may be slightly non-convex).
 
+    Parameters
+    ----------
+    generated, actual : (n, d) points, scipy ConvexHull or HullResult
+        The model and the true shape.
+
     Examples
     --------
     >>> import itertools
@@ -187,6 +197,11 @@ def volume_error(generated, actual) -> float:
 
 def volume_intersection_over_union(generated, actual) -> float:
     """Volume of intersection over volume of union of two convex polyhedra.
+
+    Parameters
+    ----------
+    generated, actual : (n, d) points, scipy ConvexHull or HullResult
+        Each taken as the convex hull of its points, as in :func:`volume_error`.
 
     Examples
     --------

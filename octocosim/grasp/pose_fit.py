@@ -24,6 +24,13 @@ def _affine(pose, inverse: bool):
 def to_object_frame(points, pose) -> np.ndarray:
     """World points to the frame of an object at world pose (x, y, heading).
 
+    Parameters
+    ----------
+    points : array_like, shape (m, 2)
+        World points, m.
+    pose : (x, y, heading)
+        The object frame's world pose, m and rad.
+
     Examples
     --------
     >>> to_object_frame([[1.0, 1.0]], (1.0, 0.0, np.pi / 2)).round(12).tolist()

@@ -84,7 +84,15 @@ class Action(_Named):
 
 @dataclass(frozen=True)
 class Next:
-    """The step after a settle: an action and, for sweeps, the joint (0-based)."""
+    """The step after a settle: an action and, for sweeps, the joint (0-based).
+
+    Parameters
+    ----------
+    action : Action
+        What comes next.
+    joint : int
+        The joint to sweep, 0-based; -1 for the actions that sweep none.
+    """
 
     action: Action
     joint: int = -1
@@ -175,7 +183,23 @@ def base_sweep_limit(limit: float, attempt: int, base_contact: Optional[float], 
 
 @dataclass
 class Detection:
-    """A contact declared by the detector."""
+    """A contact declared by the detector.
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    position : int
+        Base position, 0-based.
+    attempt : int
+        Attempt at that position, 0-based.
+    joint : int
+        The sweeping joint, 1-based.
+    q : list of float
+        Measured joint angles at the detection, rad.
+    level : float
+        The detector's largest error over its threshold at the detection (> 1).
+    """
 
     t: float
     position: int
@@ -187,7 +211,27 @@ class Detection:
 
 @dataclass
 class SweepRecord:
-    """One joint's sweep: when it ran and how it ended."""
+    """One joint's sweep: when it ran and how it ended.
+
+    Parameters
+    ----------
+    position : int
+        Base position, 0-based.
+    attempt : int
+        Attempt at that position, 0-based.
+    joint : int
+        The sweeping joint, 1-based.
+    t_start : float
+        Start time, s.
+    t_end : float
+        End time, s; nan while the sweep runs.
+    ended_by : Ending
+        How it ended (``Ending.RUNNING`` while it runs).
+    q_end : float
+        The joint's angle where the sweep ended, rad; nan while it runs.
+    approach : bool
+        The sweep is the gentle second approach after a contact stop (``sequence.approach_ratio``).
+    """
 
     position: int
     attempt: int
@@ -234,6 +278,16 @@ class OctograspSequence:
         speed allows.
     sweep_speed : array, optional
         Each joint's sweep speed (rad/s); default ``config.joint_speed`` for all.
+    detections : list of Detection
+        The contacts declared so far; a new sequence starts with none and appends to it.
+    sweeps : list of SweepRecord
+        The sweeps so far, likewise.
+    position : int
+        Current base position, 0-based (set by :meth:`start_position`).
+    attempt : int
+        Current attempt at that position, 0-based.
+    event : Event or None
+        What happened in the last period (set by :meth:`step`).
     """
 
     n: int

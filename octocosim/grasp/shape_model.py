@@ -22,7 +22,7 @@ __all__ = ["ShapeModel", "carve_model", "MotionEstimate", "estimate_motion", "to
 class ShapeModel:
     """Result of :func:`carve_model`.
 
-    Attributes
+    Parameters
     ----------
     polygon : shapely Polygon or MultiPolygon
         The model (empty without contacts).
@@ -200,7 +200,7 @@ def _boundary_uncertainty(model, pts, unc, free, spacing):
 class MotionEstimate:
     """Result of :func:`estimate_motion`.
 
-    Attributes
+    Parameters
     ----------
     attempts : list of int
     poses : ndarray, shape (A, 3)
@@ -222,7 +222,13 @@ class MotionEstimate:
     iterations: int
 
     def pose(self, attempt: int) -> np.ndarray:
-        """The pose of one attempt."""
+        """The pose of one attempt.
+
+        Parameters
+        ----------
+        attempt : int
+            An attempt index, one of :attr:`attempts`.
+        """
         return self.poses[self.attempts.index(attempt)]
 
 

@@ -29,6 +29,13 @@ def chain_points(arm, q) -> np.ndarray:
 
     Mirrors :meth:`octocosim.physics.arm.Arm.link_points`; vectorised over leading axes of `q`.
 
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its base pose and link lengths.
+    q : array_like, shape (..., n)
+        Joint angles, rad.
+
     Examples
     --------
     >>> from octocosim.physics.arm import example_arm
@@ -52,7 +59,15 @@ def _seg_point_dist(a, b, p):
 
 
 def segment_distance(a, b, c, d):
-    """Distance between 2-D segments ab and cd (broadcast); 0 where they cross."""
+    """Distance between 2-D segments ab and cd (broadcast); 0 where they cross.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (..., 2)
+        End points of the first segments.
+    c, d : ndarray, shape (..., 2)
+        End points of the second segments.
+    """
     def orient(p, q, r):
         return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
     # Strict crossing, with a tolerance: a straight chain's links are collinear up to rounding.
@@ -85,6 +100,19 @@ def _self_gap(pts, j, radius):
 
 def wrap_guess(arm, polygon, margin: float = 2e-4, step: float = 0.01, radius: float | None = None):
     """A geometric wrap: joint by joint from the base, turn towards the object until contact.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm, straight at the start; its joint limits bound the turns.
+    polygon : shapely Polygon
+        The object, world frame; the joints turn towards the side of the arm its centroid is on.
+    margin : float
+        Clearance of a link capsule from the polygon, or from another link, that counts as contact, m.
+    step : float
+        Grid step of each joint's search before the bisection, rad.
+    radius : float, optional
+        Capsule radius of every link, m; default the largest of the arm's.
 
     Returns
     -------
@@ -145,7 +173,19 @@ def wrap_guess(arm, polygon, margin: float = 2e-4, step: float = 0.01, radius: f
 
 
 def convex_pieces(polygon):
-    """Convex pieces (ccw vertex arrays) and their half-planes ``A x <= c`` (unit outward normals)."""
+    """Convex pieces (ccw vertex arrays) and their half-planes ``A x <= c`` (unit outward normals).
+
+    Parameters
+    ----------
+    polygon : shapely Polygon
+        A simple polygon (its exterior); a concave one is split by
+        :func:`~octocosim.files.object_file.convex_decomposition`.
+
+    Returns
+    -------
+    list of (ndarray, ndarray, ndarray)
+        Per piece: its vertices (k, 2), ``A`` (k, 2) and ``c`` (k,).
+    """
     v = np.asarray(polygon.exterior.coords)[:-1]
     pieces = [v] if is_convex(v) else convex_decomposition(v)
     out = []
@@ -160,7 +200,17 @@ def convex_pieces(polygon):
 
 
 def capsule_depth(polygon, a, b, r) -> float:
-    """How deep the capsule (segment ab, radius r) reaches into `polygon` (0 if clear)."""
+    """How deep the capsule (segment ab, radius r) reaches into `polygon` (0 if clear).
+
+    Parameters
+    ----------
+    polygon : shapely Polygon
+        The object.
+    a, b : array_like, shape (2,)
+        End points of the capsule's core segment, m.
+    r : float
+        Capsule radius, m.
+    """
     from shapely.geometry import LineString, Point
 
     seg = LineString([a, b])
@@ -172,7 +222,22 @@ def capsule_depth(polygon, a, b, r) -> float:
 
 
 def close_pairs(pts, radius, within):
-    """Non-adjacent link pairs (i < j - 1) closer than `within` beyond contact."""
+    """Non-adjacent link pairs (i < j - 1) closer than `within` beyond contact.
+
+    Parameters
+    ----------
+    pts : ndarray, shape (n+1, 2)
+        Chain points (base, joints, tip), m.
+    radius : float
+        Capsule radius of every link, m: two links touch at a core distance of ``2 radius``.
+    within : float
+        Largest clearance between the capsules that counts, m.
+
+    Returns
+    -------
+    list of (int, int)
+        The pairs, 0-based link indices.
+    """
     n = len(pts) - 1
     a, b = pts[:-1], pts[1:]
     d = segment_distance(a[:, None], b[:, None], a[None], b[None]) - 2 * radius

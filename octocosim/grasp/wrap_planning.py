@@ -94,6 +94,21 @@ class GraspEvaluation:
     ``squeeze`` (N) the largest internal preload on every contact,
     ``penetration`` (m) the deepest capsule overlap with the polygon
     (0 when clear), ``gaps`` (m) each link's clearance.
+
+    Parameters
+    ----------
+    contacts : list of octocosim.grasp.wrench_quality.Contact
+        The contacts found.
+    epsilon : float
+        Torque-limited Ferrari-Canny measure, N.
+    squeeze : float
+        Largest internal preload on every contact, N.
+    penetration : float
+        Deepest capsule overlap with the polygon, m.
+    gaps : ndarray, shape (n,)
+        Each link's clearance, m.
+    wrench_set : octocosim.grasp.wrench_quality.GraspWrenchSet
+        The grasp's wrench set, for further queries.
     """
 
     contacts: list
@@ -119,6 +134,27 @@ class GraspPlan:
     ``status`` IPOPT's return status and ``success`` whether it converged;
     ``q_initial`` the geometric wrap it started from; ``planned_links``
     the links given contact constraints; ``solve_time`` (s) both NLPs and the LPs between.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n,)
+        Planned joint angles, rad.
+    model : GraspEvaluation
+        The plan evaluated on the model.
+    torque_ratio : float
+        The NLP's ``t``; inf without contacts.
+    status : str
+        IPOPT's return status.
+    success : bool
+        Whether IPOPT converged.
+    iterations : int
+        IPOPT iterations of both NLPs.
+    solve_time : float
+        Time of both NLPs and the LPs between, s.
+    q_initial : ndarray, shape (n,)
+        The configuration it started from.
+    planned_links : list of int
+        Links (1-based) given contact constraints.
     """
 
     q: np.ndarray
@@ -162,6 +198,27 @@ def evaluate_grasp(arm, q, polygon, mu: float = 0.3, tol: float = 5e-4, merge: f
     (a smooth boundary touches a straight link at one point), so a link
     flat on a face keeps its two ends.  Torques are about `reference`
     (default the centroid) scaled by `length` (default the circumradius).
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm; its torque limits bound the grasp.
+    q : array_like, shape (n,)
+        Joint angles, rad.
+    polygon : shapely Polygon
+        The object (model or truth), world frame.
+    mu : float
+        Friction coefficient of every contact.
+    tol : float
+        Largest capsule clearance of a contact, m.
+    merge : float
+        Distance within which one link's object points merge, m.
+    reference : (x, y), optional
+        Point the torques are taken about, m.
+    length : float, optional
+        Torque scale length, m.
+    radius : float, optional
+        Capsule radius of every link, m; default the largest of the arm's.
 
     Examples
     --------
@@ -348,19 +405,35 @@ def plan_grasp(arm, polygon, mu: float = 0.3, disturbances=None, q0=None, rho: f
 
     Parameters
     ----------
-    mu : friction coefficient of every contact.
-    disturbances : (D, 3) scaled unit wrenches ``(fx, fy, tz / L)``; default
+    arm : octocosim.physics.arm.Arm
+        The arm at its base pose; its largest link radius and its torque limits count.
+    polygon : shapely Polygon
+        The object model, world frame.
+    mu : float
+        Friction coefficient of every contact.
+    disturbances : array_like, shape (D, 3), optional
+        Scaled unit wrenches ``(fx, fy, tz / L)``; default
         :func:`default_disturbances`.  ``L`` is the polygon's circumradius
         about its centroid.
-    q0 : starting configuration; default :func:`wrap_guess`.
-    rho : penalty (per metre) on the contact slacks.
-    effort : weight of the mean squared torque ratio ``(tau_jd / tau_max_j)**2``
+    q0 : array_like, shape (n,), optional
+        Starting configuration; default :func:`wrap_guess`.
+    rho : float
+        Penalty (per metre) on the contact slacks.
+    effort : float
+        Weight of the mean squared torque ratio ``(tau_jd / tau_max_j)**2``
         added to ``t``: the largest torque is set by the joint nearest the
         base (it carries every net force), so without it the optimum is flat.
-    simplify : the polygon is simplified by this much (m) for the NLP and the
+    simplify : float
+        The polygon is simplified by this much (m) for the NLP and the
         links planned that much fatter, so the plan clears the original.
-    contact_within : links whose clearance at `q0` is below this get contact constraints.
-    self_within : link pairs closer than this at `q0` get separation constraints.
+    contact_within : float
+        Links whose clearance at `q0` is below this (m) get contact constraints.
+    self_within : float
+        Link pairs closer than this (m) at `q0` get separation constraints.
+    max_iter : int
+        IPOPT's iteration limit, for each of the two NLPs.
+    verbose : bool
+        Let IPOPT print its iterations and CasADi its timings.
 
     Examples
     --------

@@ -76,6 +76,17 @@ FORCE_CAP = 1e3
 class Contact:
     """One contact: link index (1-based), world point, inward object normal, friction.
 
+    Parameters
+    ----------
+    link : int
+        The link touching the object, 1-based.
+    point : array_like, shape (2,)
+        The contact point on the object's boundary, world frame, m.
+    normal : array_like, shape (2,)
+        The object's inward normal there; any non-zero length (it is normalised).
+    mu : float
+        Coulomb friction coefficient (0: frictionless).
+
     Examples
     --------
     >>> c = Contact(3, (0.1, 0.0), (-1.0, 0.0), mu=0.3)
@@ -107,6 +118,17 @@ class Disturbance:
     if unbounded, which the edge cap prevents); ``forces`` the (m, 2) world
     contact forces on the object that resist it, ``torques`` their joint
     torques (or other limited quantities).
+
+    Parameters
+    ----------
+    scale : float
+        Largest multiple of the disturbance resisted.
+    forces : ndarray, shape (m, 2)
+        Contact forces on the object, world frame, N.
+    torques : ndarray, shape (r,)
+        The limited quantities (joint torques, N.m) of those forces.
+    status : str
+        ``'optimal'``, ``'unbounded'`` or ``'no contacts'``.
     """
 
     scale: float
@@ -125,6 +147,17 @@ class EpsilonResult:
     is the hardest); ``n_lp`` the LPs solved; ``converged`` false if the
     iteration limit stopped the refinement (then ``epsilon`` is a lower
     bound).
+
+    Parameters
+    ----------
+    epsilon : float
+        The ball radius, N.
+    direction : ndarray, shape (3,)
+        Unit normal of the nearest facet, in scaled wrench space.
+    n_lp : int
+        LPs solved.
+    converged : bool
+        False if `max_lp` stopped the refinement.
     """
 
     epsilon: float
@@ -139,6 +172,11 @@ def _cross(a, b) -> float:
 
 def contact_edges(contacts: Sequence[Contact]) -> tuple[np.ndarray, np.ndarray]:
     """Cone edges of all contacts: (2, ne) unit-normal-force edge forces and the contact of each.
+
+    Parameters
+    ----------
+    contacts : sequence of Contact
+        Two edges per contact with friction, one (the normal) without.
 
     Examples
     --------
@@ -167,7 +205,8 @@ class GraspWrenchSet:
         limited quantities (joint torques for an arm: rows of ``[J_1^T ... J_m^T]``).
     limits : (r,) array
         ``|limit_matrix @ f| <= limits``.
-    reference : (2,) point about which torques are taken.
+    reference : (x, y)
+        Point about which torques are taken, m.
     length : float, optional
         Torque scale ``L`` (m); default the largest contact distance from `reference`.
     cap : float
@@ -220,6 +259,15 @@ class GraspWrenchSet:
                       cap: float = FORCE_CAP) -> GraspWrenchSet:
         """Each contact's normal force at most ``f_max`` (scalar or per contact): the hand-made case.
 
+        Parameters
+        ----------
+        contacts : sequence of Contact
+            The contacts.
+        f_max : float or array_like, shape (m,)
+            Largest normal force of every contact, or of each, N.
+        reference, length, cap
+            As for :class:`GraspWrenchSet`.
+
         Examples
         --------
         >>> W = GraspWrenchSet.force_limited([Contact(1, (1, 0), (-1, 0))], 2.0)
@@ -237,6 +285,21 @@ class GraspWrenchSet:
     def from_arm(cls, arm, q, contacts: Sequence[Contact], reference=(0.0, 0.0), length=None,
                  torque_limit=None, cap: float = FORCE_CAP) -> GraspWrenchSet:
         """Joint torques ``tau = sum_c J_c(q)^T f_c`` limited by the arm's ``torque_limit``.
+
+        Parameters
+        ----------
+        arm : octocosim.physics.arm.Arm
+            The arm; its point Jacobians give the joint torques.
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        contacts : sequence of Contact
+            The contacts, each on its link.
+        reference, length
+            As for :class:`GraspWrenchSet`.
+        torque_limit : float or array_like, shape (n,), optional
+            Motor limits, N.m; default the arm's.
+        cap : float
+            As for :class:`GraspWrenchSet`.
 
         Examples
         --------
@@ -257,13 +320,25 @@ class GraspWrenchSet:
 
     # ---- helpers ----
     def scaled(self, wrench) -> np.ndarray:
-        """Physical wrench ``(fx, fy, tz)`` -> scaled ``(fx, fy, tz / L)``."""
+        """Physical wrench ``(fx, fy, tz)`` -> scaled ``(fx, fy, tz / L)``.
+
+        Parameters
+        ----------
+        wrench : array_like, shape (3,)
+            ``(fx, fy, tz)``, N and N.m.
+        """
         w = np.asarray(wrench, float).reshape(3).copy()
         w[2] /= self.length
         return w
 
     def wrench(self, forces) -> np.ndarray:
-        """Physical object wrench ``(fx, fy, tz)`` of (m, 2) contact forces on the object."""
+        """Physical object wrench ``(fx, fy, tz)`` of (m, 2) contact forces on the object.
+
+        Parameters
+        ----------
+        forces : array_like, shape (m, 2)
+            One force per contact, world frame, N; the torque is about :attr:`reference`.
+        """
         f = np.asarray(forces, float).reshape(-1, 2)
         tz = sum(_cross(c.point - self.reference, fc) for c, fc in zip(self.contacts, f))
         return np.array([*f.sum(axis=0), tz])
@@ -285,6 +360,11 @@ class GraspWrenchSet:
     # ---- measures ----
     def max_disturbance(self, direction) -> Disturbance:
         """Largest ``s`` such that the physical disturbance wrench ``s * direction`` is resisted.
+
+        Parameters
+        ----------
+        direction : array_like, shape (3,)
+            The disturbance ``(fx, fy, tz)`` on the object, N and N.m.
 
         Examples
         --------
@@ -313,7 +393,13 @@ class GraspWrenchSet:
         return Disturbance(max(float(res.x[-1]), 0.0) + 0.0, self._forces(a), self.T @ a, "optimal")
 
     def support(self, u) -> tuple[float, np.ndarray]:
-        """Support function ``h_W(u) = max_{w in W} u . w`` (scaled wrench space) and its maximiser."""
+        """Support function ``h_W(u) = max_{w in W} u . w`` (scaled wrench space) and its maximiser.
+
+        Parameters
+        ----------
+        u : array_like, shape (3,)
+            Direction in scaled wrench space.
+        """
         u = np.asarray(u, float).reshape(3)
         if self.G.shape[1] == 0:
             return 0.0, np.zeros(3)
@@ -328,6 +414,13 @@ class GraspWrenchSet:
 
         `tol` is relative to the largest support value.  See the module
         docstring for the lazy facet refinement.
+
+        Parameters
+        ----------
+        tol : float
+            Relative gap between the lower and the upper bound at which a facet counts as found.
+        max_lp : int
+            Largest number of LPs; reaching it returns the lower bound, not converged.
 
         Examples
         --------

@@ -68,7 +68,7 @@ def _xy(stem: str, indices) -> list[str]:
 class ArmLayout:
     """The arm's outputs: joint angles, rates, torque sensors, chain points and their velocities.
 
-    Attributes
+    Parameters
     ----------
     n : int
         Number of joints.
@@ -112,7 +112,7 @@ class ArmLayout:
 class ObjectLayout:
     """The object's outputs: its pose and, per link, contact force, point, depth and flag.
 
-    Attributes
+    Parameters
     ----------
     n : int
         Number of arm links the object model serves.

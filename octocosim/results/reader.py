@@ -22,7 +22,7 @@ __all__ = ["Results", "load_results", "moved_polygon"]
 class Results:
     """What the figures need from a results directory.
 
-    Attributes
+    Parameters
     ----------
     attempts : list of dict
         ``position``, ``attempt``, ``t``, ``base_pose`` and ``points`` (the

@@ -27,7 +27,7 @@ __all__ = ["Calibration", "calibrate"]
 class Calibration:
     """Detection thresholds and the free-motion errors they came from.
 
-    Attributes
+    Parameters
     ----------
     thresholds : ndarray
         One per joint, in the detector signal's unit.

@@ -88,7 +88,7 @@ class TrajectoryRecorder:
 class GroundTruth:
     """The object model's contact truth per period, for scoring detection only.
 
-    Attributes
+    Parameters
     ----------
     t : ndarray, shape (steps,)
         Time of each period.

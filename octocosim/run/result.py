@@ -12,7 +12,7 @@ __all__ = ["RunResult"]
 class RunResult:
     """Everything a scenario run gathered, whether it completed or stopped part-way.
 
-    Attributes
+    Parameters
     ----------
     scenario : octocosim.files.scenario.Scenario
         What was run.
