@@ -52,8 +52,8 @@ def _callables():
             if getattr(obj, "__module__", None) != module.__name__:
                 continue
             label = f"{module.__name__}.{name}"
-            if inspect.isfunction(obj):
-                found.append((label, obj, obj.__doc__, False))
+            if inspect.isfunction(inspect.unwrap(obj)):  # functools.lru_cache and the like wrap functions
+                found.append((label, inspect.unwrap(obj), obj.__doc__, False))
             elif inspect.isclass(obj):
                 init = obj.__dict__.get("__init__")
                 if inspect.isfunction(init):
@@ -64,6 +64,7 @@ def _callables():
                     bound = not isinstance(value, staticmethod)
                     if isinstance(value, (staticmethod, classmethod)):
                         value = value.__func__
+                    value = inspect.unwrap(value)
                     # pydantic adds functions of its own (model_post_init) to a model's namespace
                     if inspect.isfunction(value) and value.__module__ == module.__name__:
                         found.append((f"{label}.{key}", value, inspect.getdoc(getattr(obj, key)), bound))

@@ -68,6 +68,15 @@ def cached_build(kind: str, key: str, build: Callable[[Path], None]) -> Path:
     `build` writes its products into the empty directory it is given; on
     success that directory is renamed to the cache entry.  If `build` raises,
     nothing is left in the cache.
+
+    Parameters
+    ----------
+    kind : str
+        Subdirectory of the cache for this sort of product.
+    key : str
+        Name of the entry, normally a :func:`content_hash` of everything the product is built from.
+    build : callable
+        ``build(directory)`` writes the products into `directory`.
     """
     final = cache_dir() / kind / key
     if final.is_dir() and (final / ".complete").exists():

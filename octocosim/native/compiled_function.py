@@ -35,6 +35,15 @@ _LIBS: dict[str, ctypes.CDLL] = {}  # keep loaded libraries alive for the sessio
 def generate_c(functions: Sequence[ca.Function], name: str) -> str:
     """C source (with ``casadi_real`` = double, ``casadi_int`` = long long) for `functions`.
 
+    Each function gets a one-argument entry point ``octo_call_<name>`` besides CasADi's own.
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        The functions, by their names in the C.
+    name : str
+        Name of the C file CasADi's generator writes (``<name>.c``).
+
     Examples
     --------
     >>> x = ca.SX.sym("x")
@@ -74,6 +83,13 @@ def _view(flat: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 class CompiledFunction:
     """One compiled CasADi function with preallocated input/output buffers.
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        The loaded library holding the function's generated C (from :func:`generate_c`).
+    fun : casadi.Function
+        The function; its name finds the entry points, its sparsity sizes the buffers.
 
     Attributes
     ----------

@@ -45,6 +45,19 @@ def compile_shared_library(sources: list[Path], output: Path, include_dirs: Iter
                            defines: Iterable[str] = (), opt: str = "-O2") -> Path:
     """Compile C `sources` into the shared library `output`.
 
+    Parameters
+    ----------
+    sources : list of Path
+        The C files.
+    output : Path
+        The library to write.
+    include_dirs : iterable of Path
+        Header directories (``-I``).
+    defines : iterable of str
+        Preprocessor definitions (``-D``), e.g. ``"NAME=1"``.
+    opt : str
+        Optimisation flag.
+
     Raises
     ------
     CompilerError

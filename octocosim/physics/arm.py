@@ -44,6 +44,18 @@ def arm_ode_model(n: int, spec: ArmSpec | None = None, base_pose=(0.0, 0.0, 0.0)
     feedthrough).  Beyond a joint limit a stiff one-sided spring-damper
     acts (see :data:`LIMIT_DEFLECTION`).
 
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    spec : ArmSpec, optional
+        The arm file giving the parameters' start values (and the model's name); default
+        :func:`example_arm`'s links.
+    base_pose : (x, y, heading)
+        Start values of the base pose, m and rad.
+    gravity : (gx, gy)
+        Start values of the world gravity in the arm's plane, m/s2.
+
     Examples
     --------
     >>> m = arm_ode_model(2, example_arm(2).spec)
@@ -115,6 +127,15 @@ class Arm:
     (compiled on first use, cached on disk).  ``f_ext`` is an ``(n, 4)``
     array of world force (fx, fy) and world point (px, py) per link.
 
+    Parameters
+    ----------
+    spec : ArmSpec
+        The validated arm file.
+    base_pose : (x, y, heading)
+        World position of the base (m) and heading of link 1 at ``q[1] = 0`` (rad).
+    gravity : (gx, gy)
+        World gravity in the arm's plane, m/s2 (zero for an arm on a table).
+
     Examples
     --------
     >>> arm = example_arm(2)
@@ -156,7 +177,15 @@ class Arm:
         return self
 
     def inverse_dynamics(self, q, qd, qdd, f_ext=None) -> np.ndarray:
-        """Joint torques that produce `qdd` at state (`q`, `qd`) under `f_ext`."""
+        """Joint torques that produce `qdd` at state (`q`, `qd`) under `f_ext`.
+
+        Parameters
+        ----------
+        q, qd, qdd : array_like, shape (n,)
+            Joint angles (rad), rates (rad/s) and accelerations (rad/s2).
+        f_ext : array_like, shape (n, 4), optional
+            World force (N) and its world point (m) on each link; default none.
+        """
         fast = self._rnea_fast
         if fast is None:
             f = self._c()["rnea"]
@@ -177,14 +206,26 @@ class Arm:
         return out.copy()
 
     def mass_matrix(self, q) -> np.ndarray:
-        """Joint-space mass matrix M(q), n x n."""
+        """Joint-space mass matrix M(q), n x n.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        """
         f = self._c()["mass_matrix"]
         f.inputs[0][:] = q
         f()
         return f.outputs[0].reshape(self.n, self.n).copy()
 
     def bias(self, q, qd) -> np.ndarray:
-        """Bias torques h(q, qd): Coriolis, centrifugal and gravity."""
+        """Bias torques h(q, qd): Coriolis, centrifugal and gravity.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Joint angles (rad) and rates (rad/s).
+        """
         f = self._c()["bias"]
         f.inputs[0][:] = q
         f.inputs[1][:] = qd
@@ -192,7 +233,17 @@ class Arm:
         return f.outputs[0].copy()
 
     def forward_dynamics(self, q, qd, tau, f_ext=None) -> np.ndarray:
-        """Joint accelerations ``M^-1 (tau - h + sum_k J_k^T F_k)``."""
+        """Joint accelerations ``M^-1 (tau - h + sum_k J_k^T F_k)``.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Joint angles (rad) and rates (rad/s).
+        tau : array_like, shape (n,)
+            Joint torques, N.m.
+        f_ext : array_like, shape (n, 4), optional
+            World force (N) and its world point (m) on each link; default none.
+        """
         f = self._c()["forward_dynamics"]
         i = f.inputs
         i[0][:] = q
@@ -203,14 +254,35 @@ class Arm:
         return f.outputs[0].copy()
 
     def kinetic_energy(self, q, qd) -> float:
+        """Kinetic energy of the arm, J.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Joint angles (rad) and rates (rad/s).
+        """
         return float(self._c()["kinetic_energy"].evaluate(q, qd)[0][0])
 
     def potential_energy(self, q) -> float:
-        """Gravitational potential energy (zero at the world origin)."""
+        """Gravitational potential energy (zero at the world origin).
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        """
         return float(self._c()["potential_energy"].evaluate(q)[0][0])
 
     def generalized_force(self, q, f_ext) -> np.ndarray:
-        """Joint torques ``sum_k J_k^T F_k`` equivalent to the external forces."""
+        """Joint torques ``sum_k J_k^T F_k`` equivalent to the external forces.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        f_ext : array_like, shape (n, 4)
+            World force (N) and its world point (m) on each link.
+        """
         f = self._c()["generalized_force"]
         f.inputs[0][:] = q
         f.inputs[2][...] = f_ext
@@ -218,7 +290,15 @@ class Arm:
         return f.outputs[0].copy()
 
     def link_points(self, q, base_pose=None) -> np.ndarray:
-        """The (n+1, 2) world chain points: base, joints 2..n, tip."""
+        """The (n+1, 2) world chain points: base, joints 2..n, tip.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        base_pose : (x, y, heading), optional
+            A base pose other than the arm's (evaluated through CasADi, more slowly).
+        """
         if base_pose is None:
             f = self._c()["points"]
             f.inputs[0][:] = q
@@ -228,11 +308,27 @@ class Arm:
         return np.array(self.functions.points(q, p))
 
     def point_velocities(self, q, qd) -> np.ndarray:
-        """The (n+1, 2) world velocities of the chain points."""
+        """The (n+1, 2) world velocities of the chain points.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n,)
+            Joint angles (rad) and rates (rad/s).
+        """
         return self._c()["point_velocities"].evaluate(q, qd)[0]
 
     def point_jacobian(self, q, k: int, point) -> np.ndarray:
-        """2 x n Jacobian of world `point` attached to link `k` (1-based)."""
+        """2 x n Jacobian of world `point` attached to link `k` (1-based).
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        k : int
+            The link the point moves with, 1-based.
+        point : array_like, shape (2,)
+            The point's world position at `q`, m.
+        """
         return np.array(self.functions.point_jacobian(k)(q, self.p, point))
 
     def ode_model(self) -> OdeModel:
@@ -242,6 +338,15 @@ class Arm:
 
 def load_arm(path: str | os.PathLike, base_pose=(0.0, 0.0, 0.0), gravity=(0.0, 0.0)) -> Arm:
     """Load and validate an arm file; see :mod:`octocosim.files.arm_file` for its fields.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The arm file (YAML).
+    base_pose : (x, y, heading)
+        World pose of the base, m and rad (a scenario setting, not in the file).
+    gravity : (gx, gy)
+        World gravity in the arm's plane, m/s2.
 
     Raises
     ------
@@ -256,6 +361,15 @@ def example_arm(n: int = 4, base_pose=(0.0, 0.0, 0.0), gravity=(0.0, 0.0)) -> Ar
 
     Each link is 0.418 kg (the paper's 1.672 kg over four modules) with its
     mass lumped at mid-length.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    base_pose : (x, y, heading)
+        World pose of the base, m and rad.
+    gravity : (gx, gy)
+        World gravity in the arm's plane, m/s2.
 
     Examples
     --------

@@ -101,6 +101,15 @@ def object_state(pose: Sequence[float] = (0.0, 0.0, 0.0), twist: Sequence[float]
                  n_links: int = 0) -> np.ndarray:
     """State vector of the object model: (x, y, heading, vx, vy, omega), then ``5 n_links`` zero impulse states.
 
+    Parameters
+    ----------
+    pose : (x, y, heading)
+        World pose of the centroid, m and rad.
+    twist : (vx, vy, omega)
+        World velocity of the centroid (m/s) and angular velocity (rad/s).
+    n_links : int
+        Number of links the model serves (0: the rigid-body states only).
+
     Examples
     --------
     >>> object_state((0.3, 0.0, 0.1)).tolist()
@@ -125,6 +134,15 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     sum over pieces and its point the depth-weighted mean of the pieces'
     points.  Parameters besides those named in the interface:
     ``friction_radius`` (m), the lever arm of the table friction torque.
+
+    Parameters
+    ----------
+    spec : ObjectSpec
+        The object file: the start values, and the pieces' vertex counts that fix the structure.
+    n_links : int
+        Number of arm links in contact with it (>= 1).
+    link_radius : float or sequence of float
+        Capsule radius of every link, or of each, m (start values of ``link_radius[i]``).
 
     Examples
     --------

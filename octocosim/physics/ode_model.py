@@ -48,6 +48,25 @@ class OdeModel:
     :class:`casadi.Function` with three dense column-vector inputs and one
     dense column-vector output, sized to match the variable lists.
 
+    Parameters
+    ----------
+    name : str
+        Model name; it gives the FMU's model identifier.
+    states, inputs, parameters, outputs : list of Variable
+        The variables, in the order of ``x``, ``u``, ``p`` and ``y``.
+    rhs : casadi.Function
+        ``rhs(x, u, p) -> xdot``.
+    out : casadi.Function
+        ``out(x, u, p) -> y``.
+    description : str
+        One line for ``modelDescription.xml``.
+    integer_parameters : dict
+        Name to value of integer constants of the model's structure, exported as constant
+        integer variables of the FMU (no model uses any yet).
+    expand : bool
+        False if the functions hold lazy branches (``casadi.Function.conditional``) that code
+        generation must keep: expanding them to SX would evaluate every branch.
+
     Examples
     --------
     >>> import casadi as ca
@@ -86,7 +105,20 @@ class OdeModel:
         return np.array([v.start for v in self.parameters], dtype=float)
 
     def index(self, kind: str, name: str) -> int:
-        """Position of variable `name` in the list `kind` ('states', 'inputs', ...)."""
+        """Position of variable `name` in the list `kind` ('states', 'inputs', ...).
+
+        Parameters
+        ----------
+        kind : {'states', 'inputs', 'parameters', 'outputs'}
+            The variable list.
+        name : str
+            The variable's name.
+
+        Raises
+        ------
+        KeyError
+            If `kind` has no variable `name`.
+        """
         for i, v in enumerate(getattr(self, kind)):
             if v.name == name:
                 return i

@@ -38,7 +38,21 @@ __all__ = ["ArmFunctions", "arm_functions", "unpack_parameters", "rnea_expressio
 
 
 def unpack_parameters(p, n: int) -> dict:
-    """The named entries of the flat parameter vector `p` of an `n`-link arm (symbolic or numeric)."""
+    """The named entries of the flat parameter vector `p` of an `n`-link arm (symbolic or numeric).
+
+    Parameters
+    ----------
+    p : casadi.SX, casadi.MX or array_like
+        The parameter vector, laid out as :func:`~octocosim.files.arm_file.arm_parameter_names`.
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    dict
+        Each link field (``'length'``, ``'mass'``, ...) to its list of `n` entries, and
+        ``'base_x'``, ``'base_y'``, ``'heading'``, ``'gx'``, ``'gy'``, ``'coulomb_velocity'`` to one.
+    """
     d = {f: [p[j * n + i] for i in range(n)] for j, f in enumerate(LINK_FIELDS)}
     off = len(LINK_FIELDS) * n
     for k, name in enumerate(["base_x", "base_y", "heading", "gx", "gy", "coulomb_velocity"]):
@@ -118,6 +132,19 @@ def aba_expression(q, qd, tau, par: dict, n: int, fext=None):
     world frame at the world origin, so no frame transforms are needed.
     `tau` is a vector, or a callable ``tau(i, d_i)`` given joint i's
     articulated inertia ``d_i`` (used for the joint-limit damper).
+
+    Parameters
+    ----------
+    q, qd : casadi.SX
+        Joint angles and rates (n each).
+    tau : casadi.SX or callable
+        Joint torques (n), or ``tau(i, d_i)`` returning joint i's.
+    par : dict
+        :func:`unpack_parameters` of the parameter vector.
+    n : int
+        Number of links.
+    fext : casadi.SX, optional
+        ``n x 4`` world forces (fx, fy) at world points (px, py), one row per link.
     """
     e, pts = _kinematics(q, par, n)
 
@@ -198,8 +225,15 @@ def _generalized_force(q, par: dict, n: int, fext):
 class ArmFunctions:
     """The casadi.Functions of an n-link arm, symbolic in the parameter vector ``p``.
 
-    Attributes (all :class:`casadi.Function`)
-    -----------------------------------------
+    Parameters
+    ----------
+    n : int
+        Number of links.
+
+    Attributes
+    ----------
+    (all :class:`casadi.Function`)
+
     rnea(q, qd, qdd, p, f_ext) -> tau
         Inverse dynamics; ``f_ext`` is ``n x 4`` (fx, fy, px, py per link).
     mass_matrix(q, p) -> M (n x n)
@@ -256,6 +290,11 @@ class ArmFunctions:
     def point_jacobian(self, k: int) -> ca.Function:
         """``J(q, p, point) -> 2 x n``: Jacobian of a world point attached to link `k` (1-based).
 
+        Parameters
+        ----------
+        k : int
+            The link, 1-based (the function is built once per link and kept).
+
         Examples
         --------
         >>> import numpy as np
@@ -283,7 +322,13 @@ class ArmFunctions:
 
 @lru_cache(maxsize=None)
 def arm_functions(n: int) -> ArmFunctions:
-    """The (cached) :class:`ArmFunctions` for an `n`-link arm."""
+    """The (cached) :class:`ArmFunctions` for an `n`-link arm.
+
+    Parameters
+    ----------
+    n : int
+        Number of links, a positive integer.
+    """
     if int(n) != n or n < 1:
         raise ValueError(f"number of links must be a positive integer, got {n!r}")
     return ArmFunctions(int(n))

@@ -87,7 +87,13 @@ class ArmLayout:
 
     @classmethod
     def from_names(cls, names: Sequence[str]) -> "ArmLayout":
-        """The layout of an arm output vector with these variable names."""
+        """The layout of an arm output vector with these variable names.
+
+        Parameters
+        ----------
+        names : sequence of str
+            The output names, in vector order; the count of ``angle[i]`` gives `n`.
+        """
         n = _count(names, "angle")
         idx = range(1, n + 1)
         return cls(n, block(names, [f"angle[{i}]" for i in idx]), block(names, [f"rate[{i}]" for i in idx]),
@@ -96,15 +102,35 @@ class ArmLayout:
 
     @classmethod
     def of(cls, model) -> "ArmLayout":
-        """The layout of an arm :class:`~octocosim.physics.ode_model.OdeModel`'s outputs."""
+        """The layout of an arm :class:`~octocosim.physics.ode_model.OdeModel`'s outputs.
+
+        Parameters
+        ----------
+        model : OdeModel
+            The arm model (or anything with ``outputs`` of named variables).
+        """
         return cls.from_names([v.name for v in model.outputs])
 
     def points_of(self, y: np.ndarray) -> np.ndarray:
-        """The chain points in `y` as an ``(n + 1, 2)`` view: base, joints 2..n, tip."""
+        """The chain points in `y` as an ``(n + 1, 2)`` view: base, joints 2..n, tip.
+
+        Parameters
+        ----------
+        y : ndarray
+            An arm output vector.
+        """
         return y[self.points].reshape(self.n + 1, 2)
 
     def joint_point(self, y: np.ndarray, j: int) -> np.ndarray:
-        """World position of joint `j` (0-based; joint 0 is the base) in `y`."""
+        """World position of joint `j` (0-based; joint 0 is the base) in `y`.
+
+        Parameters
+        ----------
+        y : ndarray
+            An arm output vector.
+        j : int
+            The joint, 0-based; ``j = n`` gives the tip.
+        """
         return y[self.points.start + 2 * j:self.points.start + 2 * j + 2]
 
 
@@ -133,7 +159,13 @@ class ObjectLayout:
 
     @classmethod
     def from_names(cls, names: Sequence[str]) -> "ObjectLayout":
-        """The layout of an object output vector with these variable names."""
+        """The layout of an object output vector with these variable names.
+
+        Parameters
+        ----------
+        names : sequence of str
+            The output names, in vector order; the count of ``depth[i]`` gives `n`.
+        """
         n = _count(names, "depth")
         idx = range(1, n + 1)
         return cls(n, block(names, ["pose.x", "pose.y", "pose.heading"]), block(names, _xy("f_contact", idx)),
@@ -142,13 +174,31 @@ class ObjectLayout:
 
     @classmethod
     def of(cls, model) -> "ObjectLayout":
-        """The layout of an object :class:`~octocosim.physics.ode_model.OdeModel`'s outputs."""
+        """The layout of an object :class:`~octocosim.physics.ode_model.OdeModel`'s outputs.
+
+        Parameters
+        ----------
+        model : OdeModel
+            The object model (or anything with ``outputs`` of named variables).
+        """
         return cls.from_names([v.name for v in model.outputs])
 
     def forces_of(self, y: np.ndarray) -> np.ndarray:
-        """The contact force on each link in `y`, ``(n, 2)``."""
+        """The contact force on each link in `y`, ``(n, 2)``.
+
+        Parameters
+        ----------
+        y : ndarray
+            An object output vector.
+        """
         return y[self.forces].reshape(self.n, 2)
 
     def points_of(self, y: np.ndarray) -> np.ndarray:
-        """The point of application on each link in `y`, ``(n, 2)``."""
+        """The point of application on each link in `y`, ``(n, 2)``.
+
+        Parameters
+        ----------
+        y : ndarray
+            An object output vector.
+        """
         return y[self.points].reshape(self.n, 2)
