@@ -205,6 +205,11 @@ def link_contact_functions(sizes: tuple[int, ...]) -> tuple[ca.Function, ca.Func
     point the depth-weighted mean of the pieces' points (the deepest piece's
     when none touches).  The miss gives zero force at the link surface point
     nearest the object's centroid, a finite, sensible point of application.
+
+    Parameters
+    ----------
+    sizes : tuple of int
+        Vertex count of each convex piece of the object, in the order of ``vertices``.
     """
     sym = ca.SX.sym
     n_v = sum(sizes)

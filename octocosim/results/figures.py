@@ -91,6 +91,13 @@ def plot_end_configurations(r: Results, path) -> Path:
     those configurations are drawn faintly, within the frame of the end
     configurations.
 
+    Parameters
+    ----------
+    r : Results
+        What :func:`~octocosim.results.reader.load_results` read from the results directory.
+    path : path-like
+        The PNG to write.
+
     Examples
     --------
     >>> import tempfile
@@ -140,6 +147,13 @@ def plot_reconstruction_steps(r: Results, path) -> Path:
     Panel k shows the end configurations gathered so far (the newest
     strong, earlier ones faint), the true object dashed and the inverse
     convex hull of attempts 1..k filled, titled with its area error.
+
+    Parameters
+    ----------
+    r : Results
+        What :func:`~octocosim.results.reader.load_results` read from the results directory.
+    path : path-like
+        The PNG to write.
 
     Examples
     --------
@@ -200,6 +214,13 @@ def plot_displacement(r: Results, path) -> Path:
     Distance of the centre (mm) and change of heading (degrees), with the
     times of the recorded attempts marked.
 
+    Parameters
+    ----------
+    r : Results
+        What :func:`~octocosim.results.reader.load_results` read from the results directory.
+    path : path-like
+        The PNG to write.
+
     Examples
     --------
     >>> import tempfile
@@ -240,6 +261,13 @@ def plot_area_error(r: Results, path) -> Path:
 
     Vertical lines mark where the base moved to a new position.
 
+    Parameters
+    ----------
+    r : Results
+        What :func:`~octocosim.results.reader.load_results` read from the results directory.
+    path : path-like
+        The PNG to write.
+
     Examples
     --------
     >>> import tempfile
@@ -275,6 +303,11 @@ def plot_area_error(r: Results, path) -> Path:
 
 def make_figures(directory) -> list[Path]:
     """Draw every picture of a results directory from its files; returns the paths written.
+
+    Parameters
+    ----------
+    directory : path-like
+        A results directory; the pictures are written into it, each only if its data are there.
 
     Examples
     --------

@@ -53,7 +53,14 @@ class Results:
         return str(self.summary.get("scenario", ""))
 
     def area_errors(self, against: str = "initial") -> list:
-        """Area error (%) after each attempt, against the object's ``initial`` or ``final`` pose."""
+        """Area error (%) after each attempt, against the object's ``initial`` or ``final`` pose.
+
+        Parameters
+        ----------
+        against : {'initial', 'final'}
+            The pose of the true object compared with; without the summary's figures only
+            ``'initial'`` can be computed (from :attr:`truth`), ``'final'`` gives ``[]``.
+        """
         key = "area_error_after_attempt" if against == "initial" else "area_error_final_pose_after_attempt"
         if self.summary.get(key) is not None:
             return list(self.summary[key])
@@ -85,6 +92,11 @@ def load_results(directory) -> Results:
 
     Files that are missing leave the matching fields empty, so a run that
     stopped early can still be drawn.
+
+    Parameters
+    ----------
+    directory : path-like
+        The results directory.
 
     Examples
     --------
@@ -130,6 +142,13 @@ def moved_polygon(polygon, pose_from, pose_to):
 
     The true object is stored at its initial pose; this draws it where the
     arm left it.
+
+    Parameters
+    ----------
+    polygon : shapely geometry
+        The object at `pose_from`.
+    pose_from, pose_to : (x, y, heading)
+        Object poses, m and rad.
 
     Examples
     --------

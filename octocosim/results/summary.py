@@ -9,7 +9,15 @@ __all__ = ["print_summary", "load_summary", "report_cli", "compare_cli", "compar
 
 
 def print_summary(summary: dict, out: Path) -> None:
-    """A few lines for the terminal."""
+    """A few lines for the terminal.
+
+    Parameters
+    ----------
+    summary : dict
+        A run's ``summary.json`` (:func:`~octocosim.results.writer.summary_of`).
+    out : Path
+        The results directory, named in the last line.
+    """
     s = summary
     print(f"scenario {s['scenario']}: {s['status']}"
           + (f" ({s['stopped'].get('reason')})" if s.get("stopped") else ""))
@@ -33,7 +41,18 @@ def print_summary(summary: dict, out: Path) -> None:
 
 
 def load_summary(directory) -> dict:
-    """The ``summary.json`` of a results directory."""
+    """The ``summary.json`` of a results directory.
+
+    Parameters
+    ----------
+    directory : path-like
+        The results directory.
+
+    Raises
+    ------
+    OctocosimError
+        If it has no ``summary.json``, or one that is not valid JSON.
+    """
     from ..errors import OctocosimError
 
     path = Path(directory) / "summary.json"
@@ -46,7 +65,13 @@ def load_summary(directory) -> dict:
 
 
 def report_cli(args) -> int:
-    """``octocosim report DIR``: rebuild the report from the files, without re-running."""
+    """``octocosim report DIR``: rebuild the report from the files, without re-running.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``directory``: the results directory.
+    """
     out = Path(args.directory)
     summary = load_summary(out)
     from .figures import make_figures
@@ -60,6 +85,11 @@ def report_cli(args) -> int:
 
 def compare_rows(a: dict, b: dict) -> list[tuple[str, object, object]]:
     """The rows ``octocosim compare`` prints: (label, first value, second value).
+
+    Parameters
+    ----------
+    a, b : dict
+        The two runs' ``summary.json``; a value either lacks is None.
 
     Examples
     --------
@@ -106,7 +136,13 @@ def _pose(p):
 
 
 def compare_cli(args) -> int:
-    """``octocosim compare DIR1 DIR2``: two summaries side by side, with the difference."""
+    """``octocosim compare DIR1 DIR2``: two summaries side by side, with the difference.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``first`` and ``second``: the two results directories.
+    """
     a, b = load_summary(args.first), load_summary(args.second)
     rows = compare_rows(a, b)
     width = max(len(r[0]) for r in rows)

@@ -123,7 +123,15 @@ def _peak_memory_mb():
 
 
 def summary_of(result, scores: dict) -> dict:
-    """The ``summary.json`` of `result`, given its detection `scores` (without the per-sweep list)."""
+    """The ``summary.json`` of `result`, given its detection `scores` (without the per-sweep list).
+
+    Parameters
+    ----------
+    result : octocosim.run.result.RunResult
+        The run.
+    scores : dict
+        :func:`~octocosim.grasp.metrics.detection_scores` of the run, less its per-sweep list.
+    """
     sc = result.scenario
     recs = result.models
     cal = result.calibration
