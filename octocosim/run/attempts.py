@@ -49,11 +49,31 @@ class AttemptRecorder:
         self.base = tuple(scene.scenario.base_pose)
 
     def observe(self, p, loop) -> None:
+        """Record the attempt when the period reports one done.
+
+        Parameters
+        ----------
+        p : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop, for its sequence.
+        """
         if p.event == Event.ATTEMPT_DONE:
             self.record(p.t, loop.sequence, p.arm_outputs, p.object_outputs)
 
     def record(self, t: float, sequence, arm_out: np.ndarray, obj_out: np.ndarray) -> None:
-        """Record the attempt `sequence` has just finished, and rebuild the model."""
+        """Record the attempt `sequence` has just finished, and rebuild the model.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        sequence : octocosim.grasp.sequence.OctograspSequence
+            Its position, attempt and detections say which attempt it is and where it touched.
+        arm_out, obj_out : ndarray
+            The arm's and the object's output vectors now (the true chain and the object's pose,
+            for scoring).
+        """
         from ..grasp.metrics import area_error
         from ..grasp.reconstruction import reconstruct
 

@@ -92,7 +92,13 @@ def next_base_pose(sequence_config, first_pose, position: int, model, estimate, 
 
 
 def arm_reach(arm) -> tuple[float, float]:
-    """The straight arm's length and its links' largest capsule radius, m."""
+    """The straight arm's length and its links' largest capsule radius, m.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm.
+    """
     from ..physics.arm import arm_parameter
 
     return float(np.sum(arm_parameter(arm, "length"))), float(np.max(arm_parameter(arm, "radius")))

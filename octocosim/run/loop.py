@@ -29,7 +29,29 @@ class TimeLimit(Exception):
 
 @dataclass
 class Period:
-    """What one control period saw and did (arrays are views of the period's buffers: copy to keep)."""
+    """What one control period saw and did (arrays are views of the period's buffers: copy to keep).
+
+    Parameters
+    ----------
+    t : float
+        Time at the start of the period, s.
+    q, qd, tau : ndarray, shape (n,)
+        Measured joint angles (rad), rates (rad/s) and torque sensors (N.m).
+    errors : ndarray, shape (n,) or None
+        The detector signal's errors, None while it has no prediction.
+    q_ref, qd_ref, qdd_ref : ndarray, shape (n,)
+        The sequence's references (rad, rad/s, rad/s2).
+    cmd : ndarray, shape (n,)
+        The motor commands, N.m.
+    event : Event or None
+        What the sequence reported in this period.
+    phase : Phase
+        What the arm is doing.
+    joint : int
+        The sweeping joint, 0-based, -1 if none.
+    arm_outputs, object_outputs : ndarray
+        Both models' output vectors at `t`.
+    """
 
     t: float
     q: np.ndarray
@@ -50,7 +72,16 @@ class Period:
 class Observer(Protocol):
     """Anything that watches the control periods (recorders, progress, scoring)."""
 
-    def observe(self, period: Period, loop: "ControlLoop") -> None: ...
+    def observe(self, period: Period, loop: "ControlLoop") -> None:
+        """See one period, after the controller and before the simulation steps.
+
+        Parameters
+        ----------
+        period : Period
+            What the period saw and did.
+        loop : ControlLoop
+            The loop, for its sequence, signal and simulation.
+        """
 
 
 class ControlLoop:

@@ -73,6 +73,15 @@ class TrajectoryRecorder:
         self._lay = scene.object_layout
 
     def observe(self, p, loop) -> None:
+        """Record period `p` if it is one of every `every`.
+
+        Parameters
+        ----------
+        p : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop, whose detector signal gives the signal's columns.
+        """
         if self._count % self.every == 0:
             row = self.table.next_row()
             row[0] = p.t
@@ -130,7 +139,15 @@ class GroundTruthRecorder:
         self._flags = ChunkedTable([f"contact{i + 1}" for i in range(scene.n)], dtype=bool)
 
     def loaded(self, j: int, arm_out: np.ndarray, obj_out: np.ndarray) -> bool:
-        """True if the contact torque about joint `j` (0-based) reaches its loaded level."""
+        """True if the contact torque about joint `j` (0-based) reaches its loaded level.
+
+        Parameters
+        ----------
+        j : int
+            The joint, 0-based; -1 (no joint sweeps) is never loaded.
+        arm_out, obj_out : ndarray
+            The arm's and the object's output vectors (joint position; contact forces and points).
+        """
         if j < 0:
             return False
         f = self._olay.forces_of(obj_out)[j:]
@@ -139,6 +156,15 @@ class GroundTruthRecorder:
         return abs(torque) >= self.loaded_torque[j]
 
     def observe(self, p, loop) -> None:
+        """Record period `p`'s sweeping joint, whether it is loaded, and the links' contact flags.
+
+        Parameters
+        ----------
+        p : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop (unused).
+        """
         self._t.next_row()[0] = p.t
         marks = self._marks.next_row()
         marks[0] = p.joint
@@ -171,9 +197,25 @@ class Progress:
         self._last = None
 
     def say(self, text: str) -> None:
+        """Write one line.
+
+        Parameters
+        ----------
+        text : str
+            The line, without its newline.
+        """
         print(text, file=self.stream or sys.stderr, flush=True)
 
     def observe(self, p, loop) -> None:
+        """Report a recorded attempt, a finished position or a sweep beginning.
+
+        Parameters
+        ----------
+        p : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop, for its sequence.
+        """
         seq = loop.sequence
         if p.event == Event.ATTEMPT_DONE:
             rec = self.recorder.reconstructions[-1] if self.recorder.reconstructions else {}
@@ -204,6 +246,15 @@ class WorstFreeMotionError:
         self.reached = -1  # the furthest joint (0-based) whose sweep the calibration saw
 
     def observe(self, p, loop) -> None:
+        """Keep the largest errors of the sweeping joint and those beyond it.
+
+        Parameters
+        ----------
+        p : octocosim.run.loop.Period
+            The period; the first period of a sweep is skipped.
+        loop : octocosim.run.loop.ControlLoop
+            The loop (unused).
+        """
         j = p.joint
         if j >= 0 and p.errors is not None and p.event != Event.SWEEP_STARTED:
             self.worst[j:] = np.maximum(self.worst[j:], np.abs(p.errors[j:]))

@@ -80,7 +80,13 @@ class ChunkedTable:
         return row
 
     def append(self, values) -> None:
-        """Append one row."""
+        """Append one row.
+
+        Parameters
+        ----------
+        values : array_like, shape (columns,)
+            The row's values, in column order.
+        """
         self.next_row()[:] = values
 
     def blocks(self) -> Iterator[np.ndarray]:
@@ -106,11 +112,23 @@ class ChunkedTable:
         return np.concatenate(blocks) if blocks else np.zeros((0, self.width), dtype=self.dtype)
 
     def column(self, name: str) -> np.ndarray:
-        """One column over all rows."""
+        """One column over all rows.
+
+        Parameters
+        ----------
+        name : str
+            The column's name.
+        """
         k = self.columns.index(name)
         parts = [b[:, k] for b in self.blocks()]
         return np.concatenate(parts) if parts else np.zeros(0, dtype=self.dtype)
 
     def index(self, name: str) -> int:
-        """Position of column `name` in a row."""
+        """Position of column `name` in a row.
+
+        Parameters
+        ----------
+        name : str
+            The column's name.
+        """
         return self.columns.index(name)

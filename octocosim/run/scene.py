@@ -58,7 +58,15 @@ class Scene:
 
     # -- start values -------------------------------------------------------------
     def arm_start(self, base_pose, q0) -> dict:
-        """The arm's start values: its parameters, the base pose, angles `q0`, at rest."""
+        """The arm's start values: its parameters, the base pose, angles `q0`, at rest.
+
+        Parameters
+        ----------
+        base_pose : (x, y, heading)
+            World pose of the base, m and rad.
+        q0 : array_like, shape (n,)
+            Initial joint angles, rad.
+        """
         values = {v.name: v.start for v in self.arm_model.parameters}
         values.update({"base.x": base_pose[0], "base.y": base_pose[1], "base.heading": base_pose[2]})
         values.update({f"q[{i + 1}]": float(q) for i, q in enumerate(q0)})
@@ -67,7 +75,13 @@ class Scene:
         return values
 
     def object_start(self, pose) -> dict:
-        """The object's start values: its parameters, at `pose`, at rest."""
+        """The object's start values: its parameters, at `pose`, at rest.
+
+        Parameters
+        ----------
+        pose : (x, y, heading)
+            World pose of the object's centroid, m and rad.
+        """
         x, y, th = pose
         values = dict(self._object_params)
         values.update({v.name: 0.0 for v in self.object_model.states})
@@ -76,14 +90,30 @@ class Scene:
 
     # -- the coupled simulation -----------------------------------------------------
     def fmu_paths(self, kind: str) -> tuple[Path, Path]:
-        """The arm's and the object's FMUs of `kind` ('cs' or 'me'), built or taken from the cache."""
+        """The arm's and the object's FMUs of `kind` ('cs' or 'me'), built or taken from the cache.
+
+        Parameters
+        ----------
+        kind : {'cs', 'me'}
+            Co-simulation or model exchange.
+        """
         from ..fmu.packaging import build_fmu
 
         v = self.scenario.simulation.fmi_version
         return build_fmu(self.arm_model, v, kind), build_fmu(self.object_model, v, kind)
 
     def simulation(self, base_pose, q0, object_pose):
-        """The coupled simulation ``simulation.mode`` asks for, initialised at these poses."""
+        """The coupled simulation ``simulation.mode`` asks for, initialised at these poses.
+
+        Parameters
+        ----------
+        base_pose : (x, y, heading)
+            World pose of the arm's base, m and rad.
+        q0 : array_like, shape (n,)
+            Initial joint angles, rad.
+        object_pose : (x, y, heading)
+            World pose of the object, m and rad.
+        """
         from ..cosim.coupling import CoSimulation, impulse_names
         from ..cosim.model_exchange import ModelExchangeSimulation
         from ..fmu.instance import FMUInstance
@@ -112,7 +142,13 @@ class Scene:
 
     @staticmethod
     def free(sim) -> None:
-        """Free a simulation's FMU instances, if it has any."""
+        """Free a simulation's FMU instances, if it has any.
+
+        Parameters
+        ----------
+        sim : CoSimulation, ModelExchangeSimulation or DirectSimulation
+            A simulation made by :meth:`simulation`.
+        """
         for inst in (getattr(sim, "arm", None), getattr(sim, "obj", None)):
             if inst is not None:
                 inst.free()
@@ -131,7 +167,13 @@ class Scene:
         return JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward), signal
 
     def move_time(self, q_from, q_to) -> float:
-        """Shortest straighten or unwind move within ``sequence.torque_budget``, s."""
+        """Shortest straighten or unwind move within ``sequence.torque_budget``, s.
+
+        Parameters
+        ----------
+        q_from, q_to : array_like, shape (n,)
+            Start and end of the move, rad.
+        """
         from ..controller.profiles import move_time
 
         return move_time(self.arm, q_from, q_to, self.scenario.sequence.torque_budget)
@@ -154,7 +196,17 @@ class Scene:
         return limit
 
     def sequence(self, detector, sweep_limits=None, **config_changes):
-        """An Octograsp sequence for this arm, with `detector` and the scenario's sequence settings."""
+        """An Octograsp sequence for this arm, with `detector` and the scenario's sequence settings.
+
+        Parameters
+        ----------
+        detector : octocosim.grasp.detection.ContactDetector
+            The threshold test.
+        sweep_limits : array_like, shape (n,), optional
+            Each joint's sweep limit, rad; default :meth:`sweep_limits`.
+        **config_changes
+            Fields of the ``sequence`` section replaced for this sequence only.
+        """
         from ..grasp.sequence import OctograspSequence
 
         cfg = self.scenario.sequence
@@ -164,5 +216,13 @@ class Scene:
                                  self.move_time, self.sweep_speeds())
 
     def loaded_torque(self, gains, thresholds) -> np.ndarray:
-        """The contact torque about each joint that the detector should see: its threshold in N.m."""
+        """The contact torque about each joint that the detector should see: its threshold in N.m.
+
+        Parameters
+        ----------
+        gains : octocosim.controller.impedance.ImpedanceGains
+            The controller's gains; a threshold in rad is turned into N.m by the joint stiffness.
+        thresholds : ndarray, shape (n,)
+            The detector's thresholds, in the detection method's unit.
+        """
         return gains.stiffness * thresholds if self.scenario.detection.unit == "rad" else thresholds
