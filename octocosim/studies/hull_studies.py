@@ -63,6 +63,15 @@ def _row(name, shape, n, a_exp):
 def discretisation_study(shapes: dict, n_values: Sequence[int] = DISCRETISATION_N, a_exp: float = 0.05) -> list:
     """Area error of each shape's inverse hull against points per side (Figure 6).
 
+    Parameters
+    ----------
+    shapes : dict of str to shapely.Polygon
+        The shapes, by name.
+    n_values : sequence of int
+        Points per side.
+    a_exp : float
+        The inverse hull's exponent.
+
     Returns
     -------
     list of dict
@@ -81,6 +90,15 @@ def discretisation_study(shapes: dict, n_values: Sequence[int] = DISCRETISATION_
 def aexp_study(shapes: dict, a_values: Sequence[float] = AEXP_VALUES, n_per_side: int = 100) -> list:
     """Area error against a_exp at fixed discretisation (Figure 8).
 
+    Parameters
+    ----------
+    shapes : dict of str to shapely.Polygon
+        The shapes, by name.
+    a_values : sequence of float
+        The exponents.
+    n_per_side : int
+        Points per side.
+
     Examples
     --------
     >>> rows = aexp_study({"square": paper_shapes()["square"]}, [0.05, 1.0])
@@ -94,6 +112,17 @@ def timing_study(shapes: dict, n_values: Sequence[int] = TIMING_N, a_exp: float 
     """Best-of-`repeats` wall time of :func:`inverse_convex_hull` (Figure 7).
 
     Times the hull only, not the making of the boundary points.
+
+    Parameters
+    ----------
+    shapes : dict of str to shapely.Polygon
+        The shapes, by name.
+    n_values : sequence of int
+        Points per side.
+    a_exp : float
+        The inverse hull's exponent.
+    repeats : int
+        Timed runs per point count (at least 1).
 
     Examples
     --------
@@ -124,6 +153,15 @@ _PLOTS = {
 
 def write_study(name: str, rows: list, out_dir) -> tuple[Path, Path]:
     """Write ``<name>.csv`` and ``<name>.png`` into `out_dir`, atomically.
+
+    Parameters
+    ----------
+    name : {'discretisation', 'timing', 'aexp'}
+        The study; it names the files and chooses the plot's axes.
+    rows : list of dict
+        The study's rows (at least one), as its function returns them.
+    out_dir : path-like
+        The directory, created if missing.
 
     Returns
     -------
@@ -181,7 +219,14 @@ def _table(name: str, rows: list) -> str:
 
 
 def study_cli(args) -> int:
-    """``octocosim study NAME -o DIR [--shape WKT ...]``; returns the exit status."""
+    """``octocosim study NAME -o DIR [--shape WKT ...]``; returns the exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``name`` (the study), ``shape`` (WKT polygons, or None for the paper's shapes) and
+        ``output`` (the directory).
+    """
     if args.shape:
         shapes = {f"shape{i + 1}": polygon_from_wkt(w) for i, w in enumerate(args.shape)}
     else:

@@ -21,6 +21,17 @@ def regular_polygon(sides: int, circumradius: float = 1.0, rotation: float = np.
                     centre=(0.0, 0.0)):
     """A regular polygon, counter-clockwise, first vertex at angle `rotation`.
 
+    Parameters
+    ----------
+    sides : int
+        Number of sides, at least 3.
+    circumradius : float
+        Distance from the centre to each vertex.
+    rotation : float
+        Angle of the first vertex from the x axis, rad.
+    centre : (x, y)
+        The centre.
+
     Examples
     --------
     >>> p = regular_polygon(4)
@@ -59,6 +70,13 @@ def boundary_points(polygon, n_per_side: int) -> np.ndarray:
     along it (its last vertex is the next side's first), so there are
     ``n_per_side * sides`` points and none repeated.
 
+    Parameters
+    ----------
+    polygon : shapely.Polygon
+        The shape; its exterior's vertex order is kept.
+    n_per_side : int
+        Points per side, at least 1.
+
     Examples
     --------
     >>> from shapely import box
@@ -82,6 +100,16 @@ def boundary_points(polygon, n_per_side: int) -> np.ndarray:
 
 def polygon_from_wkt(text: str):
     """Parse a WKT polygon, refusing anything that is not one valid polygon.
+
+    Parameters
+    ----------
+    text : str
+        The WKT, e.g. ``"POLYGON ((0 0, 1 0, 1 1, 0 0))"``.
+
+    Raises
+    ------
+    GeometryError
+        If `text` is not WKT, not a polygon, or not a valid polygon of positive area.
 
     Examples
     --------

@@ -34,6 +34,15 @@ def run_one(scenario_path: str, out_dir: str, overrides: dict) -> dict:
 
     This is the function the Dask workers execute.  The row holds the run's
     status and, if it raised, the error instead of the results.
+
+    Parameters
+    ----------
+    scenario_path : str
+        The scenario file.
+    out_dir : str
+        The run's results directory, created if missing; ``overrides.json`` is written into it first.
+    overrides : dict
+        Dotted-key scenario overrides of this run.
     """
     from ..results.directory import run_scenario
 
@@ -93,6 +102,11 @@ def _write_table(path: Path, rows: list[dict], fields: list[str]) -> None:
 
 def read_table(path) -> list[dict]:
     """Rows of a ``sweep.csv``, with numbers as floats and empty cells as None.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``sweep.csv``.
 
     Examples
     --------
@@ -181,6 +195,8 @@ def run_sweep(path, out_dir=None, workers: int = 2, scheduler: Optional[str] = N
         workers must see the same files (scenario, models, `out_dir`).
     client : dask.distributed.Client, optional
         An existing client to submit to.
+    progress : bool
+        Print a line per finished run, and the totals, on stderr.
 
     Returns
     -------
@@ -259,7 +275,15 @@ def _decorate(row: dict, k: int, overrides: dict, fields: list[str]) -> dict:
 
 
 def sweep_cli(args) -> int:
-    """``octocosim sweep SWEEP.yaml [-o DIR] [--workers N] [--scheduler ADDRESS]``."""
+    """``octocosim sweep SWEEP.yaml [-o DIR] [--workers N] [--scheduler ADDRESS]``.
+
+    Returns 0 if every run completed, else 1.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``sweep`` (the file), ``output``, ``workers`` and ``scheduler``, as for :func:`run_sweep`.
+    """
     rows = run_sweep(args.sweep, out_dir=args.output, workers=args.workers, scheduler=args.scheduler)
     bad = sum(1 for r in rows if r.get("status") != "completed")
     print(f"{len(rows)} runs, {len(rows) - bad} completed, {bad} failed")
