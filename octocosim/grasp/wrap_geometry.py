@@ -67,6 +67,14 @@ def segment_distance(a, b, c, d):
         End points of the first segments.
     c, d : ndarray, shape (..., 2)
         End points of the second segments.
+
+    Examples
+    --------
+    >>> a, b = np.array([0.0, 0.0]), np.array([1.0, 0.0])
+    >>> float(segment_distance(a, b, np.array([0.5, 0.3]), np.array([0.5, 1.0])))
+    0.3
+    >>> float(segment_distance(a, b, np.array([0.5, -1.0]), np.array([0.5, 1.0])))   # they cross
+    0.0
     """
     def orient(p, q, r):
         return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
@@ -210,6 +218,12 @@ def capsule_depth(polygon, a, b, r) -> float:
         End points of the capsule's core segment, m.
     r : float
         Capsule radius, m.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> round(capsule_depth(box(0, 0.03, 1, 1), (0, 0), (1, 0), 0.05), 12)   # 5 cm radius, the face 3 cm off
+    0.02
     """
     from shapely.geometry import LineString, Point
 
@@ -237,6 +251,12 @@ def close_pairs(pts, radius, within):
     -------
     list of (int, int)
         The pairs, 0-based link indices.
+
+    Examples
+    --------
+    >>> pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0.05]])   # a square loop, nearly closed
+    >>> close_pairs(pts, 0.02, 0.05)
+    [(0, 3)]
     """
     n = len(pts) - 1
     a, b = pts[:-1], pts[1:]

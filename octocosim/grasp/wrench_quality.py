@@ -338,6 +338,12 @@ class GraspWrenchSet:
         ----------
         forces : array_like, shape (m, 2)
             One force per contact, world frame, N; the torque is about :attr:`reference`.
+
+        Examples
+        --------
+        >>> W = GraspWrenchSet.force_limited([Contact(1, (1, 0), (-1, 0))], 2.0)
+        >>> W.wrench([[-1.0, 0.5]]).tolist()   # tz = (1, 0) x (-1, 0.5) about the origin
+        [-1.0, 0.5, 0.5]
         """
         f = np.asarray(forces, float).reshape(-1, 2)
         tz = sum(_cross(c.point - self.reference, fc) for c, fc in zip(self.contacts, f))

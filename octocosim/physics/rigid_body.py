@@ -52,6 +52,13 @@ def unpack_parameters(p, n: int) -> dict:
     dict
         Each link field (``'length'``, ``'mass'``, ...) to its list of `n` entries, and
         ``'base_x'``, ``'base_y'``, ``'heading'``, ``'gx'``, ``'gy'``, ``'coulomb_velocity'`` to one.
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> par = unpack_parameters(example_arm(2).p, 2)
+    >>> [float(v) for v in par["length"]], float(par["coulomb_velocity"])
+    ([0.1, 0.1], 0.01)
     """
     d = {f: [p[j * n + i] for i in range(n)] for j, f in enumerate(LINK_FIELDS)}
     off = len(LINK_FIELDS) * n
