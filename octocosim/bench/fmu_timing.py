@@ -136,7 +136,7 @@ def run(quick: bool = False) -> int:
     Parameters
     ----------
     quick : bool
-        Fewer timed steps (300 x 3 instead of 3000 x 5), and no cold build of the 30-link object FMU.
+        Fewer timed steps (300 x 3 instead of 3000 x 5), and the 30-link object FMU is not built.
     """
     number, repeat = (300, 3) if quick else (3000, 5)
     print("-- build time, FMI 2.0 co-simulation (first: empty cache; cached: second request) --")

@@ -128,7 +128,8 @@ def check_impedance(arm, controller=None, out_dir=None, h: float = 0.001, stiffn
     Parameters
     ----------
     arm : octocosim.physics.arm.Arm
-        The arm to check (its last joint is the one whose impedance is modelled).
+        The arm to check: the static stiffness is probed at its tip, the admittance and the step
+        response are those of its last joint.
     controller : octocosim.files.scenario.ControllerConfig, optional
         Gains; default the schema's defaults.
     out_dir : path-like, optional
@@ -138,7 +139,7 @@ def check_impedance(arm, controller=None, out_dir=None, h: float = 0.001, stiffn
     stiffnesses : sequence of float, optional
         Tip stiffnesses to probe, N/m.
     levels : int
-        Force levels of each probe staircase (see
+        Probe positions of each staircase (see
         :func:`~octocosim.controller.tip_stiffness.static_stiffness`).
     span : float
         Largest tip displacement of the probe, m.

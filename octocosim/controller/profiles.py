@@ -56,7 +56,7 @@ def smooth_sweep(distance: float, speed: float, ramp: float):
     distance : float
         Signed length of the sweep (rad for a joint).
     speed : float
-        Cruising speed, per second; lowered when the sweep is too short to reach it.
+        Cruising speed (rad/s for a joint); lowered when the sweep is too short to reach it.
     ramp : float
         Duration of the speed-up and of the slow-down, s.
 

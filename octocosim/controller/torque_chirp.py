@@ -53,7 +53,7 @@ def chirp_signal(t, amplitude: float, f_top: float, duration: float):
     t : array_like
         Times, s.
     amplitude : float
-        A.
+        A, in the signal's unit (N.m for a torque).
     f_top : float
         Instantaneous frequency at `duration`, Hz.
     duration : float

@@ -49,7 +49,7 @@ class FmuVariable:
     index : int
         Position within `group`.
     start : float or int or None
-        Start value; None for derivatives and outputs, which are computed.
+        Start value; None for time, derivatives and outputs.
     unit : str
         SI unit, ``''`` if none.
     description : str
