@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
 from octocosim.errors import ModelFileError
-from octocosim.files.object_file import convex_decomposition, is_convex, load_object
+from octocosim.files.object_file import load_object
+from octocosim.files.polygon_geometry import convex_decomposition, is_convex
 
 from reference import regular_polygon_polar_moment, square_mean_radius
 

@@ -9,7 +9,7 @@ to read ``modelDescription.xml``, to extract the archive and to load and
 instantiate the library.
 
 The FMI versions differ only in the signatures of their functions; each
-version has one call table (:class:`Fmi2Calls`, :class:`Fmi3Calls`) and the
+version has one call table (:mod:`octocosim.fmu.fmi_calls`) and the
 instance holds the one for its FMU, so no method branches on the version.
 Every status is checked: a status worse than Warning raises
 :class:`~octocosim.errors.FMUError` naming the instance, the call, the time
@@ -19,7 +19,6 @@ and the FMU's last log message, and a non-finite output names the variable.
 from __future__ import annotations
 
 import ctypes
-import functools
 import math
 import shutil
 import tempfile
@@ -28,161 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FMUError
+from .fmi_calls import CALL_TABLES
 
-__all__ = ["FMUInstance", "Fmi2Calls", "Fmi3Calls", "STATUS_NAMES"]
+__all__ = ["FMUInstance", "STATUS_NAMES"]
 
 #: FMI status codes (shared by FMI 2.0 and 3.0) by name.
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-
-
-class _Calls:
-    """What both call tables share: the loaded fmpy object, its library and component."""
-
-    version = 0
-
-    def __init__(self, fmu):
-        self.fmu = fmu
-        self.dll = fmu.dll
-        self.c = fmu.component
-
-
-class Fmi2Calls(_Calls):
-    """The FMI 2.0 functions an :class:`FMUInstance` calls, with their 2.0 signatures."""
-
-    version = 2
-
-    @staticmethod
-    def instantiate(md, kind: str, unzipdir: str, label: str, on_log):
-        from fmpy import fmi2
-        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-
-        cls = fmi2.FMU2Slave if kind == "cs" else fmi2.FMU2Model
-        ident = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
-        fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName=label)
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: on_log(st, msg))
-        fmu.instantiate(loggingOn=False, callbacks=cb)
-        calls = Fmi2Calls(fmu)
-        calls.keep = cb  # the callback must live as long as the instance
-        return calls
-
-    def initialize(self, t0: float, set_start, model_exchange: bool) -> None:
-        from fmpy.fmi2 import fmi2EventInfo, fmi2True
-
-        self.fmu.setupExperiment(startTime=t0)
-        set_start()
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        if model_exchange:
-            info = fmi2EventInfo()
-            info.newDiscreteStatesNeeded = fmi2True
-            while info.newDiscreteStatesNeeded == fmi2True:
-                self.fmu.fmi2NewDiscreteStates(self.c, ctypes.byref(info))
-            self.fmu.enterContinuousTimeMode()
-
-    def setter(self, vr, n: int, values):
-        """A zero-argument call that sets the reals `values` (n) at `vr`; returns the status."""
-        return functools.partial(self.dll.fmi2SetReal, self.c, vr, n, values)
-
-    def getter(self, vr, n: int, values):
-        """A zero-argument call that reads the reals at `vr` into `values`; returns the status."""
-        return functools.partial(self.dll.fmi2GetReal, self.c, vr, n, values)
-
-    def do_step(self, t: float, h: float) -> int:
-        return self.dll.fmi2DoStep(self.c, t, h, 1)
-
-    def reset(self) -> int:
-        return self.dll.fmi2Reset(self.c)
-
-    def set_time(self, t: float) -> int:
-        return self.dll.fmi2SetTime(self.c, t)
-
-    def get_continuous_states(self, x, n: int) -> int:
-        return self.dll.fmi2GetContinuousStates(self.c, x, n)
-
-    def set_continuous_states(self, x, n: int) -> int:
-        return self.dll.fmi2SetContinuousStates(self.c, x, n)
-
-    def get_derivatives(self, dx, n: int) -> int:
-        return self.dll.fmi2GetDerivatives(self.c, dx, n)
-
-    def get_state(self):
-        return self.fmu.getFMUstate()
-
-    def set_state(self, state) -> None:
-        self.fmu.setFMUstate(state)
-
-    def free_state(self, state) -> None:
-        self.fmu.freeFMUstate(state)
-
-
-class Fmi3Calls(_Calls):
-    """The FMI 3.0 functions an :class:`FMUInstance` calls, with their 3.0 signatures."""
-
-    version = 3
-
-    @staticmethod
-    def instantiate(md, kind: str, unzipdir: str, label: str, on_log):
-        from fmpy import fmi3
-
-        cls = fmi3.FMU3Slave if kind == "cs" else fmi3.FMU3Model
-        ident = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
-        fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName=label)
-        keep = lambda env, st, cat, msg: on_log(st, msg)  # noqa: E731  (must live as long as the instance)
-        fmu.instantiate(loggingOn=False, logMessage=keep)
-        calls = Fmi3Calls(fmu)
-        calls.keep = keep
-        calls._flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
-        calls._flag_refs = [ctypes.byref(f) for f in calls._flags]
-        return calls
-
-    def initialize(self, t0: float, set_start, model_exchange: bool) -> None:
-        set_start()
-        self.fmu.enterInitializationMode(startTime=t0)
-        self.fmu.exitInitializationMode()
-        if model_exchange:
-            self.fmu.updateDiscreteStates()
-            self.fmu.enterContinuousTimeMode()
-
-    def setter(self, vr, n: int, values):
-        """A zero-argument call that sets the float64s `values` (n) at `vr`; returns the status."""
-        return functools.partial(self.dll.fmi3SetFloat64, self.c, vr, n, values, n)
-
-    def getter(self, vr, n: int, values):
-        """A zero-argument call that reads the float64s at `vr` into `values`; returns the status."""
-        return functools.partial(self.dll.fmi3GetFloat64, self.c, vr, n, values, n)
-
-    def do_step(self, t: float, h: float) -> int:
-        return self.dll.fmi3DoStep(self.c, t, h, True, *self._flag_refs)
-
-    def reset(self) -> int:
-        return self.dll.fmi3Reset(self.c)
-
-    def set_time(self, t: float) -> int:
-        return self.dll.fmi3SetTime(self.c, t)
-
-    def get_continuous_states(self, x, n: int) -> int:
-        return self.dll.fmi3GetContinuousStates(self.c, x, n)
-
-    def set_continuous_states(self, x, n: int) -> int:
-        return self.dll.fmi3SetContinuousStates(self.c, x, n)
-
-    def get_derivatives(self, dx, n: int) -> int:
-        return self.dll.fmi3GetContinuousStateDerivatives(self.c, dx, n)
-
-    def get_state(self):
-        return self.fmu.getFMUState()
-
-    def set_state(self, state) -> None:
-        self.fmu.setFMUState(state)
-
-    def free_state(self, state) -> None:
-        self.fmu.freeFMUState(state)
-
-
-_CALLS = {2: Fmi2Calls, 3: Fmi3Calls}
 
 
 class FMUInstance:
@@ -241,7 +93,7 @@ class FMUInstance:
         self.inputs[:] = [float(starts[n]) if starts[n] is not None else 0.0 for n in inputs]
         self.log: list[str] = []
         self._unzipdir = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix="octocosim-fmu-"))
-        self.calls = _CALLS[self.fmi].instantiate(self.md, kind, self._unzipdir, self.label, self._logged)
+        self.calls = CALL_TABLES[self.fmi].instantiate(self.md, kind, self._unzipdir, self.label, self._logged)
         self._in_vr = (ctypes.c_uint * len(inputs))(*[self.vr[n] for n in inputs])
         self._out_vr = (ctypes.c_uint * len(outputs))(*[self.vr[n] for n in outputs])
         self._write = self.calls.setter(self._in_vr, len(inputs), self.inputs.ctypes.data_as(_DOUBLE_P))
@@ -283,7 +135,13 @@ class FMUInstance:
         self.read_outputs()
 
     def set_values(self, values: dict) -> None:
-        """Set real variables by name (parameters, start values, inputs)."""
+        """Set real variables by name (parameters, start values, inputs).
+
+        Parameters
+        ----------
+        values : dict
+            Variable name to value.
+        """
         if not values:
             return
         names = list(values)
@@ -292,20 +150,42 @@ class FMUInstance:
         self.check(self.calls.setter(vr, len(names), val)(), "set start values")
 
     def get_values(self, names: list[str]) -> np.ndarray:
-        """Current values of the real variables `names`."""
+        """Current values of the real variables `names`.
+
+        Parameters
+        ----------
+        names : list of str
+            Variable names.
+        """
         vr = (ctypes.c_uint * len(names))(*[self.vr[n] for n in names])
         val = (ctypes.c_double * len(names))()
         self.check(self.calls.getter(vr, len(names), val)(), "get values")
         return np.array(val[:])
 
     def reset(self, start_values: dict, t0: float) -> None:
-        """Reset the instance and initialise it again with new start values at `t0`."""
+        """Reset the instance and initialise it again with new start values at `t0`.
+
+        Parameters
+        ----------
+        start_values : dict
+            Name to value, as for :meth:`initialize`.
+        t0 : float
+            Start time, s.
+        """
         self.check(self.calls.reset(), "reset")
         self.initialize(start_values, t0)
 
     # -- every step -------------------------------------------------------------
     def check(self, status: int, what: str) -> None:
-        """Raise :class:`FMUError` for a status worse than Warning, with the FMU's last message."""
+        """Raise :class:`FMUError` for a status worse than Warning, with the FMU's last message.
+
+        Parameters
+        ----------
+        status : int
+            An FMI status (see :data:`STATUS_NAMES`).
+        what : str
+            The call, for the message.
+        """
         if status > 1:
             said = f" (the FMU says: {self.log[-1]})" if self.log else ""
             raise FMUError(f"{self.label}: {what} returned {STATUS_NAMES.get(status, status)} "
@@ -334,7 +214,13 @@ class FMUInstance:
             raise FMUError(f"{self.label}: output {self.output_names[k]} is {self.outputs[k]} at t={self.t:.4f} s")
 
     def do_step(self, h: float) -> None:
-        """Advance a co-simulation FMU by `h` and read its outputs."""
+        """Advance a co-simulation FMU by `h` and read its outputs.
+
+        Parameters
+        ----------
+        h : float
+            Communication step, s.
+        """
         st = self.calls.do_step(self.t, h)
         if st > 1:
             self.check(st, f"doStep({self.t:.4f}, {h:g})")
@@ -351,20 +237,44 @@ class FMUInstance:
         return hit[1]
 
     def set_time(self, t: float) -> None:
-        """Model exchange: set the instance's time."""
+        """Model exchange: set the instance's time.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
         self.t = t
         self.check(self.calls.set_time(t), "setting time")
 
     def get_continuous_states(self, x: np.ndarray) -> None:
-        """Model exchange: read the continuous states into the float64 array `x`."""
+        """Model exchange: read the continuous states into the float64 array `x`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
         self.check(self.calls.get_continuous_states(self._pointer(x), len(x)), "getting states")
 
     def set_continuous_states(self, x: np.ndarray) -> None:
-        """Model exchange: set the continuous states from the float64 array `x`."""
+        """Model exchange: set the continuous states from the float64 array `x`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
         self.check(self.calls.set_continuous_states(self._pointer(x), len(x)), "setting states")
 
     def get_derivatives(self, dx: np.ndarray) -> None:
-        """Model exchange: read the state derivatives into the float64 array `dx`."""
+        """Model exchange: read the state derivatives into the float64 array `dx`.
+
+        Parameters
+        ----------
+        dx : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
         self.check(self.calls.get_derivatives(self._pointer(dx), len(dx)), "getting derivatives")
 
     # -- rollback ---------------------------------------------------------------
@@ -373,14 +283,26 @@ class FMUInstance:
         return self.calls.get_state(), self.t
 
     def set_state(self, state) -> None:
-        """Restore a state from :meth:`get_state`; the next step repeats bit for bit."""
+        """Restore a state from :meth:`get_state`; the next step repeats bit for bit.
+
+        Parameters
+        ----------
+        state : tuple
+            ``(FMU state handle, time)`` as :meth:`get_state` returns it.
+        """
         handle, t = state
         self.calls.set_state(handle)
         self.t = t
         self.read_outputs()
 
     def free_state(self, state) -> None:
-        """Release a state from :meth:`get_state`."""
+        """Release a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : tuple
+            ``(FMU state handle, time)`` as :meth:`get_state` returns it.
+        """
         self.calls.free_state(state[0])
 
     def free(self) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..files.object_file import convex_decomposition, is_convex
+from ..files.polygon_geometry import convex_decomposition, is_convex
 from ..physics.arm import arm_parameter
 
 __all__ = ["capsule_depth", "chain_points", "close_pairs", "convex_pieces", "segment_distance", "wrap_guess"]
@@ -28,6 +28,13 @@ def chain_points(arm, q) -> np.ndarray:
     """(n+1, 2) chain points of `arm` at `q` in numpy (the search needs many, fast).
 
     Mirrors :meth:`octocosim.physics.arm.Arm.link_points`; vectorised over leading axes of `q`.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        Its base pose and link lengths.
+    q : array_like, shape (..., n)
+        Joint angles, rad.
 
     Examples
     --------
@@ -52,7 +59,23 @@ def _seg_point_dist(a, b, p):
 
 
 def segment_distance(a, b, c, d):
-    """Distance between 2-D segments ab and cd (broadcast); 0 where they cross."""
+    """Distance between 2-D segments ab and cd (broadcast); 0 where they cross.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (..., 2)
+        End points of the first segments.
+    c, d : ndarray, shape (..., 2)
+        End points of the second segments.
+
+    Examples
+    --------
+    >>> a, b = np.array([0.0, 0.0]), np.array([1.0, 0.0])
+    >>> float(segment_distance(a, b, np.array([0.5, 0.3]), np.array([0.5, 1.0])))
+    0.3
+    >>> float(segment_distance(a, b, np.array([0.5, -1.0]), np.array([0.5, 1.0])))   # they cross
+    0.0
+    """
     def orient(p, q, r):
         return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
     # Strict crossing, with a tolerance: a straight chain's links are collinear up to rounding.
@@ -85,6 +108,19 @@ def _self_gap(pts, j, radius):
 
 def wrap_guess(arm, polygon, margin: float = 2e-4, step: float = 0.01, radius: float | None = None):
     """A geometric wrap: joint by joint from the base, turn towards the object until contact.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm, straight at the start; its joint limits bound the turns.
+    polygon : shapely Polygon
+        The object, world frame; the joints turn towards the side of the arm its centroid is on.
+    margin : float
+        Clearance of a link capsule from the polygon, or from another link, that counts as contact, m.
+    step : float
+        Grid step of each joint's search before the bisection, rad.
+    radius : float, optional
+        Capsule radius of every link, m; default the largest of the arm's.
 
     Returns
     -------
@@ -145,7 +181,19 @@ def wrap_guess(arm, polygon, margin: float = 2e-4, step: float = 0.01, radius: f
 
 
 def convex_pieces(polygon):
-    """Convex pieces (ccw vertex arrays) and their half-planes ``A x <= c`` (unit outward normals)."""
+    """Convex pieces (ccw vertex arrays) and their half-planes ``A x <= c`` (unit outward normals).
+
+    Parameters
+    ----------
+    polygon : shapely Polygon
+        A simple polygon (its exterior); a concave one is split by
+        :func:`~octocosim.files.object_file.convex_decomposition`.
+
+    Returns
+    -------
+    list of (ndarray, ndarray, ndarray)
+        Per piece: its vertices (k, 2), ``A`` (k, 2) and ``c`` (k,).
+    """
     v = np.asarray(polygon.exterior.coords)[:-1]
     pieces = [v] if is_convex(v) else convex_decomposition(v)
     out = []
@@ -160,7 +208,23 @@ def convex_pieces(polygon):
 
 
 def capsule_depth(polygon, a, b, r) -> float:
-    """How deep the capsule (segment ab, radius r) reaches into `polygon` (0 if clear)."""
+    """How deep the capsule (segment ab, radius r) reaches into `polygon` (0 if clear).
+
+    Parameters
+    ----------
+    polygon : shapely Polygon
+        The object.
+    a, b : array_like, shape (2,)
+        End points of the capsule's core segment, m.
+    r : float
+        Capsule radius, m.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> round(capsule_depth(box(0, 0.03, 1, 1), (0, 0), (1, 0), 0.05), 12)   # 5 cm radius, the face 3 cm off
+    0.02
+    """
     from shapely.geometry import LineString, Point
 
     seg = LineString([a, b])
@@ -172,7 +236,28 @@ def capsule_depth(polygon, a, b, r) -> float:
 
 
 def close_pairs(pts, radius, within):
-    """Non-adjacent link pairs (i < j - 1) closer than `within` beyond contact."""
+    """Non-adjacent link pairs (i < j - 1) closer than `within` beyond contact.
+
+    Parameters
+    ----------
+    pts : ndarray, shape (n+1, 2)
+        Chain points (base, joints, tip), m.
+    radius : float
+        Capsule radius of every link, m: two links touch at a core distance of ``2 radius``.
+    within : float
+        Largest clearance between the capsules that counts, m.
+
+    Returns
+    -------
+    list of (int, int)
+        The pairs, 0-based link indices.
+
+    Examples
+    --------
+    >>> pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0.05]])   # a square loop, nearly closed
+    >>> close_pairs(pts, 0.02, 0.05)
+    [(0, 3)]
+    """
     n = len(pts) - 1
     a, b = pts[:-1], pts[1:]
     d = segment_distance(a[:, None], b[:, None], a[None], b[None]) - 2 * radius

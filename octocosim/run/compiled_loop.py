@@ -129,7 +129,13 @@ def _fmu_face(inst) -> _Fmu:
 
 
 def compiled_segments(loop):
-    """A :class:`CompiledSegments` for `loop`, or None where some part of it has no C face."""
+    """A :class:`CompiledSegments` for `loop`, or None where some part of it has no C face.
+
+    Parameters
+    ----------
+    loop : octocosim.run.loop.ControlLoop
+        The loop to compile.
+    """
     from ..controller.impedance import JointImpedanceController
     from ..cosim.coupling import CoSimulation
     from ..grasp.detection import ModelSignal, ObserverSignal
@@ -304,7 +310,15 @@ class CompiledSegments:
                 table.filled(s.truth_fill)
 
     def run_until_done(self, t_max: float, limit_name: str) -> None:
-        """:meth:`ControlLoop.run_until_done`, with the periods between events in C."""
+        """:meth:`ControlLoop.run_until_done`, with the periods between events in C.
+
+        Parameters
+        ----------
+        t_max : float
+            Simulated time at which to stop with :class:`~octocosim.run.loop.TimeLimit`.
+        limit_name : str
+            What `t_max` is called in the message.
+        """
         from .loop import TimeLimit
 
         loop, s = self.loop, self.state

@@ -80,7 +80,13 @@ class ChunkedTable:
         return row
 
     def append(self, values) -> None:
-        """Append one row."""
+        """Append one row.
+
+        Parameters
+        ----------
+        values : array_like, shape (columns,)
+            The row's values, in column order.
+        """
         self.next_row()[:] = values
 
     def open_block(self) -> tuple[np.ndarray, int]:
@@ -95,7 +101,13 @@ class ChunkedTable:
         return self._block, self._fill
 
     def filled(self, fill: int) -> None:
-        """The current block's rows up to `fill` are now written."""
+        """The current block's rows up to `fill` are now written.
+
+        Parameters
+        ----------
+        fill : int
+            Number of the block's rows now filled.
+        """
         if not self._fill <= fill <= self.chunk:
             raise ValueError(f"fill {fill} outside {self._fill}..{self.chunk}")
         self._fill = int(fill)
@@ -123,11 +135,23 @@ class ChunkedTable:
         return np.concatenate(blocks) if blocks else np.zeros((0, self.width), dtype=self.dtype)
 
     def column(self, name: str) -> np.ndarray:
-        """One column over all rows."""
+        """One column over all rows.
+
+        Parameters
+        ----------
+        name : str
+            The column's name.
+        """
         k = self.columns.index(name)
         parts = [b[:, k] for b in self.blocks()]
         return np.concatenate(parts) if parts else np.zeros(0, dtype=self.dtype)
 
     def index(self, name: str) -> int:
-        """Position of column `name` in a row."""
+        """Position of column `name` in a row.
+
+        Parameters
+        ----------
+        name : str
+            The column's name.
+        """
         return self.columns.index(name)
