@@ -45,6 +45,28 @@ __all__ = [
 Pose = tuple[float, float, float]
 
 
+class IntegratorConfig(_Strict):
+    """The embedded integrator of one co-simulation FMU (its ``solver.*`` parameters)."""
+
+    method: Literal["dopri5", "rosenbrock"] = Field(
+        "dopri5", description="explicit Dormand-Prince 5(4), or the linearly implicit Rosenbrock-W RA34PW2 on the "
+                              "model's stiff states (the object's velocities under regularised friction)")
+    rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="relative tolerance")
+    atol: PositiveFloat = Field(1e-8, lt=1e-2, description="absolute tolerance")
+
+    def start_values(self) -> dict:
+        """The FMU parameters these settings set."""
+        return {"solver.method": 1.0 if self.method == "rosenbrock" else 0.0, "solver.rtol": self.rtol,
+                "solver.atol": self.atol}
+
+
+class IntegratorsConfig(_Strict):
+    """The arm's and the object's embedded integrators (co-simulation modes)."""
+
+    arm: IntegratorConfig = IntegratorConfig()
+    object: IntegratorConfig = IntegratorConfig(method="rosenbrock")
+
+
 class SimulationConfig(_Strict):
     """How the arm and object FMUs are coupled and stepped."""
 
@@ -61,6 +83,7 @@ class SimulationConfig(_Strict):
     loop: Literal["compiled", "python"] = Field(
         "compiled", description="run the control periods between the sequence's events in C ('compiled', "
                                 "co-simulation modes; bit for bit the same run) or all in Python")
+    integrators: IntegratorsConfig = IntegratorsConfig()
 
     @model_validator(mode="after")
     def _order_distinct(self):

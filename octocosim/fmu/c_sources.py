@@ -21,9 +21,10 @@ from ..physics.ode_model import OdeModel
 __all__ = ["FmuVariable", "GeneratedCode", "SOLVER_DEFAULTS", "generate_code", "model_identifier"]
 
 #: Defaults of the co-simulation integrator settings ``solver.rtol``,
-#: ``solver.atol`` and ``solver.max_step`` (0: no limit besides the
-#: communication step).
-SOLVER_DEFAULTS = {"rtol": 1e-6, "atol": 1e-8, "max_step": 0.0}
+#: ``solver.atol``, ``solver.max_step`` (0: no limit besides the
+#: communication step) and ``solver.method`` (0: Dormand-Prince 5(4);
+#: 1: Rosenbrock-W, for models that declare stiff states).
+SOLVER_DEFAULTS = {"rtol": 1e-6, "atol": 1e-8, "max_step": 0.0, "method": 0.0}
 
 _MAX_STEPS = 500000
 
@@ -136,6 +137,35 @@ def _as_sx(fun: ca.Function, name: str, expand: bool = True) -> ca.Function:
     return ca.Function(name, ins, fun.call(ins), ["x", "u", "p"], ["o"])
 
 
+def _stiff_jacobian(rhs: ca.Function, stiff: list[int]) -> ca.Function:
+    """``ocs_jac(x, u, p)``: the columns of d(rhs)/dx at the `stiff` states, dense (a zero column if none).
+
+    The state enters as separate symbols for the stiff states and the runs between them, so the
+    derivative is taken in the stiff directions only (a Jacobian in all of x and then a selection of
+    columns would cost a derivative per state).
+    """
+    sym = ca.SX.sym if rhs.is_a("SXFunction") else ca.MX.sym
+    nx = rhs.size1_in(0)
+    u, p = sym("u", rhs.size1_in(1)), sym("p", rhs.size1_in(2))
+    if not stiff:
+        x = sym("x", nx)
+        return ca.Function("ocs_jac", [x, u, p], [ca.densify(0 * rhs(x, u, p)[:, 0])], ["x", "u", "p"], ["J"])
+    pieces, stiff_syms, start = [], [], 0
+    for i in sorted(stiff):
+        if i > start:
+            pieces.append(sym(f"x{start}", i - start))
+        stiff_syms.append(sym(f"s{i}"))
+        pieces.append(stiff_syms[-1])
+        start = i + 1
+    if start < nx:
+        pieces.append(sym(f"x{start}", nx - start))
+    x = ca.vertcat(*pieces)
+    xdot = rhs(x, u, p)
+    order = {i: k for k, i in enumerate(sorted(stiff))}
+    jac = ca.densify(ca.jacobian(xdot, ca.vertcat(*[stiff_syms[order[i]] for i in stiff])))
+    return ca.Function("ocs_jac", [x, u, p], [jac], ["x", "u", "p"], ["J"])
+
+
 def _deps(fun: ca.Function, iind: int, nrows: int) -> list[list[int]]:
     """For each output row of `fun`, the columns of input `iind` it depends on."""
     if fun.size1_in(iind) == 0 or nrows == 0:
@@ -195,7 +225,7 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
     vr_p = vr_u + nu
     vr_y = vr_p + npar
     vr_s = vr_y + ny
-    vr_i = vr_s + 3
+    vr_i = vr_s + len(SOLVER_DEFAULTS)
     ints = list(model.integer_parameters.items())
     vr_end = vr_i + len(ints)
     bases = (vr_x, vr_u, vr_p)
@@ -223,9 +253,12 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
         table.append(V(v.name, vr_y + i, "output", i, None, v.unit, v.description or f"output {v.name}",
                        y_deps[i], y_init[i]))
     solver_doc = {
-        "rtol": "relative tolerance of the embedded Dormand-Prince 5(4) integrator",
-        "atol": "absolute tolerance of the embedded Dormand-Prince 5(4) integrator",
+        "rtol": "relative tolerance of the embedded integrator",
+        "atol": "absolute tolerance of the embedded integrator",
         "max_step": "largest integrator step (0: limited by the communication step only)",
+        "method": "embedded integrator: 0 Dormand-Prince 5(4), 1 Rosenbrock-W RA34PW2 (linearly implicit in the "
+                  "stiff states" + (": " + ", ".join(model.stiff_states) if model.stiff_states else "; none here")
+                  + ")",
     }
     for i, (key, default) in enumerate(SOLVER_DEFAULTS.items()):
         table.append(V(f"solver.{key}", vr_s + i, "solver", i, default, "s" if key == "max_step" else "",
@@ -237,6 +270,10 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
                                                "prefix": "ocs_", "with_header": False})
     cg.add(rhs)
     cg.add(out)
+    stiff = [model.index("states", name) for name in model.stiff_states]
+    jac = (_stiff_jacobian(rhs, stiff) if model.stiff_jacobian is None
+           else _as_sx(model.stiff_jacobian, "ocs_jac", model.expand))
+    cg.add(jac)
     functions_c = cg.dump()
 
     names = [""] * vr_end
@@ -266,10 +303,13 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
         f"#define OCS_VR_S {vr_s}",
         f"#define OCS_VR_I {vr_i}",
         f"#define OCS_VR_END {vr_end}",
-        f"#define OCS_SZ_ARG {max(rhs.sz_arg(), out.sz_arg(), 3)}",
-        f"#define OCS_SZ_RES {max(rhs.sz_res(), out.sz_res(), 1)}",
-        f"#define OCS_SZ_IW {max(rhs.sz_iw(), out.sz_iw())}",
-        f"#define OCS_SZ_W {max(rhs.sz_w(), out.sz_w())}",
+        f"#define OCS_SZ_ARG {max(rhs.sz_arg(), out.sz_arg(), jac.sz_arg(), 3)}",
+        f"#define OCS_SZ_RES {max(rhs.sz_res(), out.sz_res(), jac.sz_res(), 1)}",
+        f"#define OCS_SZ_IW {max(rhs.sz_iw(), out.sz_iw(), jac.sz_iw())}",
+        f"#define OCS_SZ_W {max(rhs.sz_w(), out.sz_w(), jac.sz_w())}",
+        f"#define OCS_NS {len(stiff)}",
+        "#define OCS_STIFF {" + (", ".join(str(i) for i in stiff) or "0") + "}",
+        f"#define OCS_DEFAULT_METHOD {float(model.default_solver_method)!r}",
         f"#define OCS_MAX_STEPS {_MAX_STEPS}",
         f"#define OCS_DEFAULT_RTOL {SOLVER_DEFAULTS['rtol']!r}",
         f"#define OCS_DEFAULT_ATOL {SOLVER_DEFAULTS['atol']!r}",

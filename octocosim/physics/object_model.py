@@ -243,5 +243,23 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     model = OdeModel(f"object_k{tag}_l{n}", states, inputs, params, outputs,
                      ca.Function("rhs", [X, U, P], [xdot]), ca.Function("out", [X, U, P], [y]),
                      description=f"free planar object ({tag} vertices) on a table, in contact with {n} capsule links",
-                     expand=False)
+                     expand=False, stiff_states=("vx", "vy", "omega"),
+                     stiff_jacobian=_table_friction_jacobian(len(states), len(inputs), items, pidx))
     return model
+
+
+def _table_friction_jacobian(nx: int, nu: int, items, pidx) -> ca.Function:
+    """d(xdot)/d(twist) of the table friction alone: the stiffness the Rosenbrock-W integrator needs.
+
+    Regularised Coulomb friction is stiff at low speed (slope ``mu g / v_s``, about 7000 1/s at the
+    default 0.4 mm/s); the contact forces are not, at a 1 ms step.  The W-method keeps its order
+    with this approximation of the Jacobian and its stability against the friction.
+    """
+    x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", len(items))
+    prm = [p[pidx[name]] for name in OBJECT_PARAMETERS]
+    m, inertia, mu, vs, g, rho = prm
+    twist = x[3:6]
+    fr = _table_friction(twist, m, mu, vs, g, rho)
+    acc = ca.vertcat(fr[0] / m, fr[1] / m, fr[2] / inertia)
+    rows = ca.vertcat(ca.SX.zeros(3, 3), ca.jacobian(acc, twist), ca.SX.zeros(nx - 6, 3))
+    return ca.Function("table_friction_jacobian", [x, u, p], [ca.densify(rows)], ["x", "u", "p"], ["J"])

@@ -66,6 +66,17 @@ class OdeModel:
     expand : bool
         False if the functions hold lazy branches (``casadi.Function.conditional``) that code
         generation must keep: expanding them to SX would evaluate every branch.
+    stiff_states : tuple of str
+        States whose Jacobian columns the Rosenbrock-W integrator uses (those that
+        hold an explicit integrator to tiny steps, e.g. velocities under stiff
+        regularised friction).
+    default_solver_method : int
+        The co-simulation FMU's default ``solver.method`` (0 Dormand-Prince 5(4),
+        1 Rosenbrock-W).
+    stiff_jacobian : casadi.Function, optional
+        ``J(x, u, p)``, the columns of d(rhs)/dx at `stiff_states`; an
+        approximation that captures the stiffness will do (a W-method).  Default:
+        exact, by automatic differentiation.
 
     Examples
     --------
@@ -91,6 +102,14 @@ class OdeModel:
     #: False if the functions hold lazy branches (``casadi.Function.conditional``) that
     #: code generation must keep: expanding them to SX would evaluate every branch.
     expand: bool = True
+    #: States whose Jacobian columns a linearly implicit integrator should use (those that
+    #: make an explicit one take tiny steps, e.g. velocities under stiff regularised friction).
+    stiff_states: tuple[str, ...] = ()
+    #: The co-simulation FMU's default ``solver.method`` (0 Dormand-Prince 5(4), 1 Rosenbrock-W).
+    default_solver_method: int = 0
+    #: ``J(x, u, p)``, columns of d(rhs)/dx at `stiff_states`, for the Rosenbrock-W integrator; it
+    #: is a W-method, so an approximation that captures the stiffness will do (default: exact, by AD).
+    stiff_jacobian: object = None
 
     @property
     def x0(self) -> np.ndarray:

@@ -55,6 +55,8 @@ class Scene:
         self.arm_layout = ArmLayout.of(self.arm_model)
         self.object_layout = ObjectLayout.of(self.object_model)
         self.h = sc.simulation.step
+        # the co-simulation FMUs take their embedded integrators' settings as start values
+        self._cosim = sc.simulation.mode in ("gauss-seidel", "jacobi")
 
     # -- start values -------------------------------------------------------------
     def arm_start(self, base_pose, q0) -> dict:
@@ -72,6 +74,8 @@ class Scene:
         values.update({f"q[{i + 1}]": float(q) for i, q in enumerate(q0)})
         values.update({f"qd[{i + 1}]": 0.0 for i in range(self.n)})
         values.update({f"tau_motor[{i + 1}]": 0.0 for i in range(self.n)})
+        if self._cosim:
+            values.update(self.scenario.simulation.integrators.arm.start_values())
         return values
 
     def object_start(self, pose) -> dict:
@@ -86,6 +90,8 @@ class Scene:
         values = dict(self._object_params)
         values.update({v.name: 0.0 for v in self.object_model.states})
         values.update({"x": x, "y": y, "heading": th})
+        if self._cosim:
+            values.update(self.scenario.simulation.integrators.object.start_values())
         return values
 
     # -- the coupled simulation -----------------------------------------------------

@@ -15,7 +15,7 @@
  *   OCS_VR_U ..        inputs u
  *   OCS_VR_P ..        parameters p
  *   OCS_VR_Y ..        outputs y = out(x, u, p)
- *   OCS_VR_S ..        integrator settings: rtol, atol, max_step
+ *   OCS_VR_S ..        integrator settings: rtol, atol, max_step, method
  *   OCS_VR_I ..        integer constants (Integer/Int32 variables)
  */
 #ifndef OCS_CORE_H
@@ -54,7 +54,7 @@ typedef struct {
     double u[OCS_A(OCS_NU)];
     double p[OCS_A(OCS_NP)];
     double y[OCS_A(OCS_NY)];
-    double solver[3]; /* rtol, atol, max_step (0: no limit) */
+    double solver[4]; /* rtol, atol, max_step (0: no limit), method (0 Dormand-Prince, 1 Rosenbrock-W) */
     double h_next;    /* step size the integrator proposes next */
     int dx_valid;
     int y_valid;
@@ -80,6 +80,9 @@ typedef struct ocs_inst {
     casadi_int iw[OCS_A(OCS_SZ_IW)];
     casadi_real w[OCS_A(OCS_SZ_W)];
     double k[7][OCS_A(OCS_NX)];
+    double jac[OCS_A(OCS_NX * OCS_NS)]; /* d(xdot)/d(x[stiff]) column-major, NX x NS */
+    double lu[OCS_A(OCS_NS * OCS_NS)];
+    int piv[OCS_A(OCS_NS)];
     double xs[OCS_A(OCS_NX)];
     double xn[OCS_A(OCS_NX)];
 } ocs_inst;
@@ -114,6 +117,7 @@ static void ocs_reset(ocs_inst *c) {
     c->d.solver[0] = OCS_DEFAULT_RTOL;
     c->d.solver[1] = OCS_DEFAULT_ATOL;
     c->d.solver[2] = OCS_DEFAULT_MAX_STEP;
+    c->d.solver[3] = OCS_DEFAULT_METHOD;
     c->d.mode = OCS_MODE_INSTANTIATED;
 }
 
@@ -206,7 +210,7 @@ static int ocs_get_real(ocs_inst *c, unsigned int vr, double *value) {
         *value = c->d.y[vr - OCS_VR_Y];
         return OCS_OK;
     }
-    if (vr >= OCS_VR_S && vr < OCS_VR_S + 3) { *value = c->d.solver[vr - OCS_VR_S]; return OCS_OK; }
+    if (vr >= OCS_VR_S && vr < OCS_VR_S + 4) { *value = c->d.solver[vr - OCS_VR_S]; return OCS_OK; }
     ocs_logf(c, OCS_ERROR, "logStatusError", "get: no real variable with value reference %u", vr);
     return OCS_ERROR;
 }
@@ -232,10 +236,15 @@ static int ocs_set_real(ocs_inst *c, unsigned int vr, double value) {
         ocs_invalidate(c);
         return OCS_OK;
     }
-    if ((vr >= OCS_VR_P && vr < OCS_VR_P + OCS_NP) || (vr >= OCS_VR_S && vr < OCS_VR_S + 3)) {
+    if ((vr >= OCS_VR_P && vr < OCS_VR_P + OCS_NP) || (vr >= OCS_VR_S && vr < OCS_VR_S + 4)) {
         if (!before_run) {
             ocs_logf(c, OCS_ERROR, "logStatusError", "set %s: fixed parameter cannot change after initialization",
                      ocs_var_name(vr));
+            return OCS_ERROR;
+        }
+        if (vr == OCS_VR_S + 3 && !(value == 0 || (value == 1 && OCS_NS > 0))) {
+            ocs_logf(c, OCS_ERROR, "logStatusError", "set solver.method = %g: 0 (Dormand-Prince 5(4))%s",
+                     value, OCS_NS > 0 ? " or 1 (Rosenbrock-W)" : " (this model declares no stiff states)");
             return OCS_ERROR;
         }
         if (vr >= OCS_VR_S) {
@@ -332,24 +341,12 @@ static const double ocs_dp_a[7][6] = {
 static const double ocs_dp_e[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
                                    -1.0 / 40};
 
-static int ocs_do_step(ocs_inst *c, double t0, double H) {
+/* one communication step of Dormand-Prince 5(4) */
+static int ocs_dopri5(ocs_inst *c, double t0, double H) {
     const double rtol = c->d.solver[0], atol = c->d.solver[1], hmax = c->d.solver[2];
     const double t_end = t0 + H;
     double t = t0, h, err, fac;
     int i, s, j, last, n = 0;
-    if (ocs_check_time(c, "doStep", "currentCommunicationPoint", t0) != OCS_OK) return OCS_ERROR;
-    if (!(H > 0) || !isfinite(H)) {
-        if (H == 0) return OCS_OK;
-        ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: communication step size %g must be > 0", H);
-        return OCS_ERROR;
-    }
-    if (!isfinite(t_end)) {
-        ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: the step ends at %g + %g, which is not finite", t0, H);
-        return OCS_ERROR;
-    }
-    c->d.time = t0;
-    ocs_invalidate(c);
-    if (OCS_NX == 0) { c->d.time = t_end; return OCS_OK; }
     if (ocs_rhs_at(c, c->d.x, c->k[0])) return OCS_ERROR;
     h = c->d.h_next > 0 ? c->d.h_next : H;
     while (t < t_end) {
@@ -408,6 +405,207 @@ static int ocs_do_step(ocs_inst *c, double t0, double H) {
     return OCS_OK;
 }
 
+/* ---- embedded integrator: Rosenbrock-W RA34PW2 (Rang and Angermann 2005), adaptive ----
+ * Linearly implicit, L-stable, order 3 with an embedded order-2 solution.  It
+ * is a W-method: its order holds for any matrix in place of the Jacobian,
+ * so W = I - h gamma J uses only the columns of the model's stiff states
+ * (OCS_STIFF, e.g. the object's velocities, whose regularised friction is
+ * what makes Dormand-Prince take sub-millisecond steps), evaluated once per
+ * step from the CasADi-generated ocs_jac, and the solve costs one NS x NS
+ * factorisation:  k_S = (I - h gamma J_SS)^-1 r_S,  k_N = r_N + h gamma J_NS k_S.
+ *   (I - h gamma J) k_i = h f(x + sum_j a_ij k_j) + h J sum_j g_ij k_j
+ *   x_new = x + sum_i b_i k_i,  error = sum_i (b_i - bhat_i) k_i
+ * Step size factor 0.9 * err^(-1/3), limited to [0.2, 5]. */
+static const double ocs_rw_gamma = 4.3586652150845900e-01;
+static const double ocs_rw_a[4][3] = {{0, 0, 0},
+                                      {8.7173304301691801e-01, 0, 0},
+                                      {8.4457060015369423e-01, -1.1299064236484185e-01, 0},
+                                      {0, 0, 1.0}};
+static const double ocs_rw_g[4][3] = {{0, 0, 0},
+                                      {-8.7173304301691801e-01, 0, 0},
+                                      {-9.0338057013044082e-01, 5.4180672388095326e-02, 0},
+                                      {2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01}};
+static const double ocs_rw_b[4] = {2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00,
+                                   4.3586652150845900e-01};
+static const double ocs_rw_bhat[4] = {3.7810903145819369e-01, -9.6042292212423178e-02, 5.0000000000000000e-01,
+                                      2.1793326075422950e-01};
+static const int ocs_stiff[OCS_A(OCS_NS)] = OCS_STIFF;
+
+/* J = d(xdot)/d(x[stiff]) at x */
+static int ocs_jacobian(ocs_inst *c, const double *x) {
+    c->arg[0] = x;
+    c->arg[1] = c->d.u;
+    c->arg[2] = c->d.p;
+    c->res[0] = c->jac;
+    if (ocs_jac(c->arg, c->res, c->iw, c->w, 0)) {
+        ocs_logf(c, OCS_ERROR, "logStatusError", "evaluating the Jacobian failed at t=%g", c->d.time);
+        return 1;
+    }
+    if (!ocs_all_finite(c->jac, OCS_NX * OCS_NS, NULL)) {
+        ocs_logf(c, OCS_ERROR, "logStatusError", "the Jacobian at t=%g is not finite", c->d.time);
+        return 1;
+    }
+    return 0;
+}
+
+/* LU with partial pivoting of I - hg J_SS, in place in c->lu; non-zero if singular */
+static int ocs_w_factor(ocs_inst *c, double hg) {
+    int i, j, k;
+    for (j = 0; j < OCS_NS; j++)
+        for (i = 0; i < OCS_NS; i++)
+            c->lu[i + OCS_NS * j] = (i == j ? 1.0 : 0.0) - hg * c->jac[ocs_stiff[i] + OCS_NX * j];
+    for (k = 0; k < OCS_NS; k++) {
+        int p = k;
+        double best = fabs(c->lu[k + OCS_NS * k]);
+        for (i = k + 1; i < OCS_NS; i++)
+            if (fabs(c->lu[i + OCS_NS * k]) > best) { best = fabs(c->lu[i + OCS_NS * k]); p = i; }
+        if (!(best > 0)) return 1;
+        c->piv[k] = p;
+        if (p != k)
+            for (j = 0; j < OCS_NS; j++) {
+                double tmp = c->lu[k + OCS_NS * j];
+                c->lu[k + OCS_NS * j] = c->lu[p + OCS_NS * j];
+                c->lu[p + OCS_NS * j] = tmp;
+            }
+        for (i = k + 1; i < OCS_NS; i++) {
+            const double f = c->lu[i + OCS_NS * k] / c->lu[k + OCS_NS * k];
+            c->lu[i + OCS_NS * k] = f;
+            for (j = k + 1; j < OCS_NS; j++) c->lu[i + OCS_NS * j] -= f * c->lu[k + OCS_NS * j];
+        }
+    }
+    return 0;
+}
+
+/* k := W^-1 r in place (W = I - hg J with J's columns at the stiff states) */
+static void ocs_w_solve(ocs_inst *c, double hg, double *k) {
+    double ks[OCS_A(OCS_NS)];
+    int i, j;
+    for (i = 0; i < OCS_NS; i++) ks[i] = k[ocs_stiff[i]];
+    for (i = 0; i < OCS_NS; i++) { /* forward, with the row swaps */
+        const int p = c->piv[i];
+        double tmp = ks[i];
+        ks[i] = ks[p];
+        ks[p] = tmp;
+        for (j = 0; j < i; j++) ks[i] -= c->lu[i + OCS_NS * j] * ks[j];
+    }
+    for (i = OCS_NS - 1; i >= 0; i--) {
+        for (j = i + 1; j < OCS_NS; j++) ks[i] -= c->lu[i + OCS_NS * j] * ks[j];
+        ks[i] /= c->lu[i + OCS_NS * i];
+    }
+    for (i = 0; i < OCS_NX; i++) {
+        double acc = 0;
+        for (j = 0; j < OCS_NS; j++) acc += c->jac[i + OCS_NX * j] * ks[j];
+        k[i] += hg * acc;
+    }
+    for (j = 0; j < OCS_NS; j++) k[ocs_stiff[j]] = ks[j];
+}
+
+static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
+    const double rtol = c->d.solver[0], atol = c->d.solver[1], hmax = c->d.solver[2];
+    const double t_end = t0 + H;
+    double t = t0, h, err, fac, hs;
+    double *g = c->xn; /* h J sum_j g_ij k_j, then the new state */
+    int i, s, j, last, n = 0;
+    h = c->d.h_next > 0 ? c->d.h_next : H;
+    if (ocs_jacobian(c, c->d.x)) return OCS_ERROR;
+    while (t < t_end) {
+        if (++n > OCS_MAX_STEPS) {
+            ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: more than %d integrator steps in [%g, %g]",
+                     OCS_MAX_STEPS, t0, t_end);
+            return OCS_ERROR;
+        }
+        if (hmax > 0 && h > hmax) h = hmax;
+        last = t + h >= t_end - 1e-13 * fabs(t_end) - 1e-300;
+        hs = last ? t_end - t : h;
+        if (ocs_w_factor(c, hs * ocs_rw_gamma)) {
+            ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: singular iteration matrix at t=%g (step %g)", t, hs);
+            return OCS_ERROR;
+        }
+        for (s = 0; s < 4; s++) {
+            for (i = 0; i < OCS_NX; i++) {
+                double acc = 0;
+                for (j = 0; j < s; j++) acc += ocs_rw_a[s][j] * c->k[j][i];
+                c->xs[i] = c->d.x[i] + acc;
+            }
+            if (ocs_rhs_at(c, c->xs, c->k[s])) return OCS_ERROR;
+            /* r = h f(x_s) + h J (sum_j g_sj k_j)[stiff] */
+            {
+                double gs[OCS_A(OCS_NS)];
+                int m;
+                for (m = 0; m < OCS_NS; m++) {
+                    double acc = 0;
+                    for (j = 0; j < s; j++) acc += ocs_rw_g[s][j] * c->k[j][ocs_stiff[m]];
+                    gs[m] = acc;
+                }
+                for (i = 0; i < OCS_NX; i++) {
+                    double acc = 0;
+                    for (m = 0; m < OCS_NS; m++) acc += c->jac[i + OCS_NX * m] * gs[m];
+                    g[i] = acc;
+                }
+            }
+            for (i = 0; i < OCS_NX; i++) c->k[s][i] = hs * c->k[s][i] + hs * g[i];
+            ocs_w_solve(c, hs * ocs_rw_gamma, c->k[s]);
+        }
+        err = 0;
+        for (i = 0; i < OCS_NX; i++) {
+            double xn = c->d.x[i], e = 0, sc;
+            for (s = 0; s < 4; s++) {
+                xn += ocs_rw_b[s] * c->k[s][i];
+                e += (ocs_rw_b[s] - ocs_rw_bhat[s]) * c->k[s][i];
+            }
+            c->xs[i] = xn;
+            sc = atol + rtol * fmax(fabs(c->d.x[i]), fabs(xn));
+            err += (e / sc) * (e / sc);
+        }
+        err = sqrt(err / OCS_NX);
+        if (!isfinite(err)) err = 1e10;
+        fac = err > 0 ? 0.9 * pow(err, -1.0 / 3.0) : 5.0;
+        if (fac > 5.0) fac = 5.0;
+        if (fac < 0.2) fac = 0.2;
+        if (err <= 1.0) {
+            if (!ocs_all_finite(c->xs, OCS_NX, NULL)) {
+                ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: the state at t=%g is not finite", t + hs);
+                return OCS_ERROR;
+            }
+            memcpy(c->d.x, c->xs, OCS_NX * sizeof(double));
+            t = last ? t_end : t + hs;
+            c->d.n_steps += 1;
+            h = (last && hs < h) ? fmax(h, hs * fac) : hs * fac;
+            if (t < t_end && ocs_jacobian(c, c->d.x)) return OCS_ERROR;
+        } else {
+            c->d.n_rejected += 1;
+            h = hs * (fac < 1.0 ? fac : 1.0);
+            if (h < 1e-14 * fmax(1.0, fabs(t))) {
+                ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: step size %g too small at t=%g", h, t);
+                return OCS_ERROR;
+            }
+        }
+    }
+    c->d.h_next = h;
+    c->d.time = t_end;
+    ocs_invalidate(c);
+    return OCS_OK;
+}
+
+/* One communication step: checks, then the chosen integrator (solver.method) */
+static int ocs_do_step(ocs_inst *c, double t0, double H) {
+    const double t_end = t0 + H;
+    if (ocs_check_time(c, "doStep", "currentCommunicationPoint", t0) != OCS_OK) return OCS_ERROR;
+    if (!(H > 0) || !isfinite(H)) {
+        if (H == 0) return OCS_OK;
+        ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: communication step size %g must be > 0", H);
+        return OCS_ERROR;
+    }
+    if (!isfinite(t_end)) {
+        ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: the step ends at %g + %g, which is not finite", t0, H);
+        return OCS_ERROR;
+    }
+    c->d.time = t0;
+    ocs_invalidate(c);
+    if (OCS_NX == 0) { c->d.time = t_end; return OCS_OK; }
+    return (OCS_NS > 0 && c->d.solver[3] == 1) ? ocs_rosenbrock_w(c, t0, H) : ocs_dopri5(c, t0, H);
+}
+
 /* ---- FMU state: a heap copy of ocs_data; serialized as magic, token, data ---- */
 #define OCS_MAGIC 0x3153434fu /* "OCS1" */
 
@@ -437,7 +635,7 @@ static int ocs_snapshot_ok(const ocs_snapshot *s) {
     if (d->mode < OCS_MODE_INSTANTIATED || d->mode > OCS_MODE_ERROR) return 0;
     if (!isfinite(d->time) || !isfinite(d->h_next)) return 0;
     if (!ocs_all_finite(d->x, OCS_NX, NULL) || !ocs_all_finite(d->u, OCS_NU, NULL) ||
-        !ocs_all_finite(d->p, OCS_NP, NULL) || !ocs_all_finite(d->solver, 3, NULL))
+        !ocs_all_finite(d->p, OCS_NP, NULL) || !ocs_all_finite(d->solver, 4, NULL))
         return 0;
     if (d->dx_valid && !ocs_all_finite(d->dx, OCS_NX, NULL)) return 0;
     if (d->y_valid && !ocs_all_finite(d->y, OCS_NY, NULL)) return 0;
