@@ -21,7 +21,7 @@ def _cmd_run(args):
     from .results.directory import run_scenario
 
     summary = run_scenario(args.scenario, out_dir=args.output, progress=not args.quiet,
-                           overrides=dict(args.set or []))
+                           overrides=dict(args.set or []), profile=args.profile)
     return 0 if summary.get("status") == "completed" else EXIT_ERROR
 
 
@@ -93,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     s.add_argument("--set", action="append", type=_key_value, metavar="FIELD=VALUE",
                    help="override a top-level scenario field (repeatable)")
+    s.add_argument("--profile", action="store_true",
+                   help="time the parts of each control period (summary.json: profile_us_per_period)")
     s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("export", help="build an FMU (or an SSP) from a model file")
@@ -143,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_schema)
 
     s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside)")
-    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "all"])
+    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "all"])
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.add_argument("--scenario", default=None, help="bench run: the scenario file (default square_4link)")
     s.add_argument("--modes", default=None, type=lambda v: v.split(","), metavar="MODE[,MODE]",

@@ -16,8 +16,8 @@ SCENARIOS = ROOT / "scenarios"
 # --- FMU variants built once per session (tests/test_fmu*.py) --------------------------------------
 FMU_VARIANTS = [(2, "me"), (2, "cs"), (3, "me"), (3, "cs")]
 
-# --- A small real run (tests/test_figures.py, test_report.py, test_sweep.py) ------------------------
-TINY_SQUARE = {"simulation.mode": "direct", "sequence.positions": 2, "sequence.attempts_per_position": 1}
+# --- A small real run (tests/test_figures.py, test_report.py, test_sweep.py): two positions, one attempt each
+TINY_SQUARE = {"sequence.positions": 2, "sequence.attempts_per_position": 1}
 
 
 # --- Arm dynamics oracle: the same planar chain built in Pinocchio -------------------------------

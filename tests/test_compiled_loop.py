@@ -24,6 +24,7 @@ def python_loop_run(tmp_path_factory):
     return summary, out
 
 
+@pytest.mark.xdist_group("square")
 def test_compiled_and_python_loops_run_the_same_square_4link(full_run, python_loop_run):
     _, compiled, c_out = full_run
     python, p_out = python_loop_run
@@ -104,3 +105,14 @@ def test_an_fmu_error_status_inside_a_segment_names_the_fmu_and_the_call():
     assert "(the FMU says:" in result.stopped["reason"]
     with pytest.raises(FMUError):
         raise FMUError(result.stopped["reason"])
+
+
+def test_compiled_model_exchange_integration_matches_python():
+    """The two model-exchange FMUs' joint Dormand-Prince integration, in C and in Python, bit for bit."""
+    one = {"simulation.mode": "model-exchange", "sequence.positions": 1, "sequence.attempts_per_position": 1,
+           "simulation.record_every": 1, "simulation.max_time": 2.0, "detection.threshold": 1e-3}
+    a = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "python"})
+    b = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "compiled"})
+    assert a.stopped["reason"] == b.stopped["reason"] == "simulated time reached simulation.max_time = 2.0 s"
+    np.testing.assert_array_equal(a.trajectory.to_array(), b.trajectory.to_array())
+    assert a.final_object_pose == b.final_object_pose

@@ -18,6 +18,8 @@ from octocosim.results.reader import load_results, moved_polygon
 
 from reference import MODELS
 
+pytestmark = pytest.mark.xdist_group("tiny_square")  # shares a session fixture: one worker
+
 
 def _png(path):
     import matplotlib.image

@@ -13,6 +13,8 @@ from fmpy.validation import validate_fmu
 
 from reference import FMU_VARIANTS
 
+pytestmark = pytest.mark.xdist_group("fmus")  # shares a session fixture: one worker
+
 MODELS = ["toy", "arm", "object"]
 
 

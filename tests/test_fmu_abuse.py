@@ -37,6 +37,8 @@ from fmpy import extract, read_model_description
 from octocosim.fmu import build_fmu, platform_dir
 from octocosim.fmu.packaging import fmi_headers_dir
 
+pytestmark = pytest.mark.xdist_group("fmus")  # shares a session fixture: one worker
+
 BAD = [math.nan, math.inf, -math.inf]
 ERROR = 3  # fmi2Error == fmi3Error
 OK = 0

@@ -18,6 +18,8 @@ from octocosim.errors import CompilerError, FMUError
 from octocosim.fmu import PARAMETER_SET, FmuStepper, build_fmu, export_ssp, ssp_parameter_set
 from octocosim.physics.arm import load_arm
 
+pytestmark = pytest.mark.xdist_group("fmus")  # shares a session fixture: one worker
+
 # The object's start pose and arm chain points that push link 2 into the square's lower edge
 POSE = {"x": 0.2, "y": 0.12, "heading": 0.0}
 PRESS = {"point[0].x": 0.0, "point[0].y": 0.0, "point[1].x": 0.1, "point[1].y": 0.0,

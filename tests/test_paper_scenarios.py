@@ -55,6 +55,7 @@ def test_schema_command_writes_the_schema(tmp_path):
 
 # ---- accuracy targets (paper Section 6), on shortened runs ----
 
+@pytest.mark.xdist_group("square")
 def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(full_run):
     # Paper Section 6: moving the base to a second position rotated by pi "reduced [the error]
     # significantly ..., dropping by about 30%".  The run is the session's full FMU run.
@@ -74,6 +75,7 @@ def cuboid_run(tmp_path_factory):
     return status, json.loads((out / "summary.json").read_text()), out
 
 
+@pytest.mark.xdist_group("cuboid")
 def test_cuboid_30link_error_falls_with_each_position_and_ends_within_the_paper(cuboid_run):
     # Paper Section 6.1: 19.9 % after the first position, 9 % at the third attempt (the first
     # from the second position), 4 % after all six.  Measured here: 9.9, 8.3, 6.3, 6.4, 1.9,
@@ -90,6 +92,7 @@ def test_cuboid_30link_error_falls_with_each_position_and_ends_within_the_paper(
     assert s["object_displacement_max_m"] < 0.005
 
 
+@pytest.mark.xdist_group("cuboid")
 def test_cuboid_30link_contact_configurations_touch_the_object_and_sharpen_the_model(cuboid_run):
     """Each attempt keeps the arm as it stood at each of its detected contacts: one per row of
     contacts.csv, and each touching the true object (shapely: some link's surface within 5 mm of

@@ -5,9 +5,13 @@ from __future__ import annotations
 import json
 import shutil
 
+import pytest
+
 from octocosim.cli import main
 from octocosim.results.figures import FIGURES
 from octocosim.results.summary import compare_rows
+
+pytestmark = pytest.mark.xdist_group("tiny_square")  # shares a session fixture: one worker
 
 DATA_FILES = ("summary.json", "attempts.json", "trajectory.csv", "contacts.csv", "sweeps.csv",
               "reconstruction.wkt", "reconstruction.geojson")

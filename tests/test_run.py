@@ -16,6 +16,8 @@ from shapely import wkt
 from octocosim import load_object
 from octocosim.results.directory import run_scenario
 
+pytestmark = pytest.mark.xdist_group("square")  # shares a session fixture: one worker
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "square_4link.yaml"
 

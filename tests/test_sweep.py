@@ -16,6 +16,8 @@ from octocosim.studies.sweep import read_table, run_one, run_sweep
 
 from reference import SCENARIOS, TINY_SQUARE
 
+pytestmark = pytest.mark.xdist_group("tiny_square")  # shares a session fixture: one worker
+
 
 def _write(path, text):
     path.write_text(text)

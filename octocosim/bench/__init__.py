@@ -14,7 +14,8 @@ import importlib
 
 __all__ = ["bench_cli", "BENCHMARKS"]
 
-BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing"}
+BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing",
+              "mujoco": "mujoco_scene"}
 
 
 def bench_cli(args) -> int:

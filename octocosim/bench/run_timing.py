@@ -1,14 +1,19 @@
-"""Benchmark: a whole scenario run, co-simulated on FMUs beside the monolithic in-process integration.
+"""Benchmark: whole scenario runs on the FMUs, beside MuJoCo stepping the same scene from Python.
 
-Each run goes in a fresh process (``octocosim run``), so its peak memory is
-its own; all use the same scenario, controller, sequence and detector, and
-the FMUs (and the direct model's compiled step) are built and cached before
-timing.  Printed per mode: simulated and wall time, real-time factor, peak
-resident memory, the final area error, and the co-simulation's wall time
-over the direct integration's, measured in this run.  The default scenario
-is square_4link; ``--scenario scenarios/cuboid_30link.yaml`` runs the
-paper's 30-link experiment (several minutes per mode, so only
-Gauss-Seidel unless ``--modes`` asks for more).
+Each octocosim run goes in a fresh process (``octocosim run --profile``), so
+its peak memory is its own, after one warm-up run that builds the caches.
+Printed per scenario: simulated and wall time, real-time factor, peak
+resident memory, the final area error and the cost of one compiled control
+period split into the arm FMU, the object FMU, the coupling, the
+controller, the detector signal and the recording (the rest of the wall
+time: calibration, the Python periods at events, set-up and the files).
+
+The baseline, measured in the same run (:mod:`octocosim.bench.mujoco_scene`):
+MuJoCo stepping the same arm and a box of the object's size and mass on a
+table with Coulomb friction, at 1 ms, from Python, under the same
+controller law and Octograsp sequence, for 4 and 30 links; its real-time
+factor with the Python loop, and that of ``mj_step`` alone.  Timings are
+ratios against that baseline; they are never asserted.
 """
 
 from __future__ import annotations
@@ -21,24 +26,28 @@ from pathlib import Path
 
 __all__ = ["run", "run_in_process"]
 
-_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "square_4link.yaml"
+_ROOT = Path(__file__).resolve().parents[2]
+_SCENARIOS = {4: _ROOT / "scenarios" / "square_4link.yaml", 30: _ROOT / "scenarios" / "cuboid_30link.yaml"}
 
 
-def run_in_process(scenario, mode: str, quick: bool) -> dict:
-    """Run `scenario` in `mode` in a fresh Python process; returns its ``summary.json``.
+def run_in_process(scenario, overrides: dict | None = None, quick: bool = False) -> dict:
+    """Run `scenario` in a fresh Python process with profiling on; returns its ``summary.json``.
 
     Parameters
     ----------
     scenario : path-like
         The scenario file.
-    mode : str
-        ``simulation.mode``.
+    overrides : dict, optional
+        Dotted scenario fields to set.
     quick : bool
         One attempt at one position only.
     """
-    cmd = [sys.executable, "-m", "octocosim.cli", "run", str(scenario), "-q", "--set", f"simulation.mode={mode}"]
+    cmd = [sys.executable, "-m", "octocosim.cli", "run", str(scenario), "-q", "--profile"]
+    sets = dict(overrides or {})
     if quick:
-        cmd += ["--set", "sequence.positions=1", "--set", "sequence.attempts_per_position=1"]
+        sets.update({"sequence.positions": 1, "sequence.attempts_per_position": 1})
+    for key, value in sets.items():
+        cmd += ["--set", f"{key}={json.dumps(value)}"]
     with tempfile.TemporaryDirectory() as out:
         proc = subprocess.run(cmd + ["-o", out], capture_output=True, text=True)
         path = Path(out) / "summary.json"
@@ -47,35 +56,58 @@ def run_in_process(scenario, mode: str, quick: bool) -> dict:
         return json.loads(path.read_text())
 
 
+def _split(s: dict) -> str:
+    p = s.get("profile_us_per_period") or {}
+    parts = ("arm", "object", "coupling", "controller", "detector", "recording")
+    compiled = sum(p.get(k, 0.0) for k in parts)
+    per_period = 1e6 * s["wall_time_s"] / (s["simulated_time_s"] / 1e-3) if s["simulated_time_s"] else float("nan")
+    cells = " ".join(f"{p.get(k, float('nan')):6.1f}" for k in parts)
+    return f"{cells} {per_period - compiled:7.1f}"
+
+
 def run(quick: bool = False, scenario=None, modes=None) -> int:
-    """Print the benchmark table; returns 0.
+    """Print the benchmark tables; returns 0.
 
     Parameters
     ----------
     quick : bool
-        Each run makes one attempt at one position only.
+        One attempt per scenario, 5 s of MuJoCo per case.
     scenario : path-like, optional
-        The scenario file; default ``scenarios/square_4link.yaml``.
-    modes : sequence of str, optional
-        The ``simulation.mode`` values to time; default gauss-seidel, jacobi and direct for the
-        default scenario, gauss-seidel only for another.
+        Only this scenario (then no MuJoCo rows for the other link count).
+    modes : list of str, optional
+        ``simulation.mode`` values to time for each scenario (default gauss-seidel only).
     """
-    scenario = Path(scenario) if scenario else _SCENARIO
-    if modes is None:
-        modes = ("gauss-seidel", "jacobi", "direct") if scenario == _SCENARIO else ("gauss-seidel",)
-    for mode in sorted(set(modes) | {"gauss-seidel"}):  # warm the caches (builds, compiled functions)
-        run_in_process(scenario, mode, quick=True)
-    rows = {}
-    print(f"scenario {scenario.stem}{' (quick: one attempt)' if quick else ''}")
-    print(f"{'mode':>13} {'simulated s':>12} {'wall s':>8} {'RTF':>6} {'peak MB':>8} {'area error %':>13}")
-    for mode in modes:
-        s = rows[mode] = run_in_process(scenario, mode, quick)
-        err = s.get("area_error")
-        print(f"{mode:>13} {s['simulated_time_s']:>12.1f} {s['wall_time_s']:>8.1f} {s['real_time_factor']:>6.1f} "
-              f"{s.get('peak_memory_mb') or float('nan'):>8.0f} {'-' if err is None else f'{err:.2f}':>13}",
-              flush=True)
-    if "direct" in rows:
-        for mode, s in rows.items():
-            if mode != "direct":
-                print(f"{mode:>13} / direct wall time: {s['wall_time_s'] / rows['direct']['wall_time_s']:.2f}")
+    from .mujoco_scene import baseline_rows
+
+    scenarios = {None: Path(scenario)} if scenario else _SCENARIOS
+    modes = list(modes or ["gauss-seidel"])
+    print(f"{'scenario':<16} {'mode':<13} {'sim s':>7} {'wall s':>7} {'RTF':>6} {'peak MB':>8} {'error %':>8} "
+          f"| us per period: {'arm':>6} {'object':>6} {'coupl':>6} {'ctrl':>6} {'detect':>6} {'record':>6} "
+          f"{'rest':>7}")
+    ours = {}
+    for n, path in scenarios.items():
+        run_in_process(path, quick=True)  # warm the caches: FMU builds, compiled functions
+        for mode in modes:
+            s = run_in_process(path, {"simulation.mode": mode}, quick=quick)
+            ours[(n, mode)] = s
+            err = s.get("area_error")
+            print(f"{path.stem:<16} {mode:<13} {s['simulated_time_s']:>7.1f} {s['wall_time_s']:>7.1f} "
+                  f"{s['real_time_factor']:>6.1f} {s.get('peak_memory_mb') or float('nan'):>8.0f} "
+                  f"{'-' if err is None else f'{err:.2f}':>8} | {'':15}{_split(s)}", flush=True)
+    try:
+        rows = baseline_rows(quick)
+    except ImportError:
+        print("MuJoCo baseline skipped: pip install 'octocosim[bench]' (mujoco)")
+        return 0
+    print(f"{'MuJoCo, same scene':<22} {'us/step':>8} {'RTF':>6} {'mj_step us':>11} {'mj_step RTF':>12} "
+          f"| octocosim / MuJoCo: {'RTF':>5} {'vs mj_step':>10}")
+    for row in rows:
+        n = row["links"]
+        mj = row["split_us"].get("mujoco", float("nan"))
+        s = ours.get((n, "gauss-seidel")) if scenario is None else next(iter(ours.values()), None)
+        ratio = f"{s['real_time_factor'] / row['rtf']:5.2f} {s['real_time_factor'] / (1e3 / mj):10.2f}" if s else "-"
+        print(f"{n:>2} links{'':<14} {row['us_per_step']:>8.1f} {row['rtf']:>6.1f} {mj:>11.1f} {1e3 / mj:>12.1f} "
+              f"| {'':20}{ratio}", flush=True)
+    print("MuJoCo's loop runs the same controller law and sequence in Python; mj_step alone is its physics "
+          "(semi-implicit Euler at 1 ms, no error control).")
     return 0

@@ -38,6 +38,8 @@ class ModelExchangeSimulation(CoupledPair):
         Number of motor commands.
     rtol, atol : float
         Relative and absolute tolerance of the solver's error control, per state.
+    compiled : bool
+        Integrate in C (``native/c/model_exchange.c``), bit for bit as the Python code here does.
     """
 
     _A = [[], [1 / 5], [3 / 40, 9 / 40], [44 / 45, -56 / 15, 32 / 9],
@@ -48,7 +50,7 @@ class ModelExchangeSimulation(CoupledPair):
     _E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
     def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int, rtol: float = 1e-6,
-                 atol: float = 1e-9):
+                 atol: float = 1e-9, compiled: bool = True):
         super().__init__(arm, obj, h, n_cmd)
         self.rtol, self.atol = rtol, atol
         self.na = len(arm.md.derivatives)
@@ -60,6 +62,7 @@ class ModelExchangeSimulation(CoupledPair):
         self.x = np.concatenate([self._get_states(arm), self._get_states(obj)])
         self.n_rhs = 0
         self._eval(self.t, self.x)
+        self._native = _NativeStep(self) if compiled else None
 
     def _get_states(self, inst: FMUInstance) -> np.ndarray:
         x = next(p[1] for p in self._parts if p[0] is inst)
@@ -98,6 +101,9 @@ class ModelExchangeSimulation(CoupledPair):
             Motor commands, N.m.
         """
         self.arm.inputs[: self.n_cmd] = tau_cmd
+        if self._native is not None:
+            self._native.step()
+            return
         t_end = self.t + self.h
         t, x = self.t, self.x
         k0 = self._eval(t, x)
@@ -130,5 +136,83 @@ class ModelExchangeSimulation(CoupledPair):
             :meth:`octocosim.cosim.coupling.CoSimulation.reset_arm`.
         """
         self.arm.reset(start_values, self.t)
-        self.x = np.concatenate([self._get_states(self.arm), self.x[self.na:]])
+        self.x[:] = np.concatenate([self._get_states(self.arm), self.x[self.na:]])
         self._eval(self.t, self.x)
+
+
+class _NativeStep:
+    """:meth:`ModelExchangeSimulation.step` in C (``native/c/model_exchange.c``), bit for bit."""
+
+    def __init__(self, sim: ModelExchangeSimulation):
+        import ctypes
+
+        from ..native.c_library import packaged_library
+        from ..native.fmu_face import FmuFace, fmu_face, indices
+
+        ll, d, p = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p
+
+        class _Error(ctypes.Structure):
+            _fields_ = [("kind", ll), ("fmu", ll), ("index", ll), ("status", ll), ("t", d)]
+
+        class _State(ctypes.Structure):
+            _fields_ = ([("arm", FmuFace), ("obj", FmuFace), ("set_time", p * 2), ("set_states", p * 2),
+                         ("get_derivatives", p * 2)] + [(k, ll) for k in ("na", "no", "n_ao", "n_oa")]
+                        + [(k, p) for k in ("a_out", "o_in", "o_out", "a_in", "x")] + [("xb", p * 2), ("db", p * 2)]
+                        + [(k, p) for k in ("k", "xi", "x_new", "ev", "sq")]
+                        + [(k, d) for k in ("t", "h", "dt", "rtol", "atol")] + [("n_rhs", ll), ("err", _Error)])
+
+        self.sim, self.lib = sim, packaged_library("model_exchange")
+        self.lib.me_step.argtypes = [ctypes.POINTER(_State)]
+        self.lib.me_step.restype = ll
+        s = self.state = _State()
+        n = sim.na + sim.no
+        self._keep = [np.ascontiguousarray(indices(i, 10 ** 9)) for i in (sim._a_out, sim._o_in, sim._o_out,
+                                                                           sim._a_in)]
+        self._work = [np.zeros(7 * n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)]
+        s.na, s.no, s.n_ao, s.n_oa = sim.na, sim.no, len(self._keep[0]), len(self._keep[2])
+        s.a_out, s.o_in, s.o_out, s.a_in = (a.ctypes.data for a in self._keep)
+        s.k, s.xi, s.x_new, s.ev, s.sq = (a.ctypes.data for a in self._work)
+        for w, (inst, xb, db, _) in enumerate(sim._parts):
+            dll = inst.dll
+            v = "fmi2" if inst.fmi == 2 else "fmi3"
+            s.set_time[w] = ctypes.cast(getattr(dll, f"{v}SetTime"), p).value
+            s.set_states[w] = ctypes.cast(getattr(dll, f"{v}SetContinuousStates"), p).value
+            deriv = "fmi2GetDerivatives" if inst.fmi == 2 else "fmi3GetContinuousStateDerivatives"
+            s.get_derivatives[w] = ctypes.cast(getattr(dll, deriv), p).value
+            s.xb[w], s.db[w] = xb.ctypes.data, db.ctypes.data
+        s.h, s.rtol, s.atol = sim.h, sim.rtol, sim.atol
+        self._fmu_face = fmu_face
+
+    def step(self) -> None:
+        sim, s = self.sim, self.state
+        s.arm, s.obj = self._fmu_face(sim.arm), self._fmu_face(sim.obj)
+        s.x = sim.x.ctypes.data
+        s.t, s.dt, s.n_rhs = sim.t, sim._dt, sim.n_rhs
+        code = self.lib.me_step(self.state)
+        sim.arm.t, sim.obj.t, sim.n_rhs, sim._dt = s.arm.t, s.obj.t, s.n_rhs, s.dt
+        if code:
+            raise self._error()
+        sim.t = s.t
+
+    def _error(self) -> Exception:
+        e = self.state.err
+        sim = self.sim
+        if e.kind == 10:
+            return FMUError(f"model exchange: non-finite derivative at t={e.t:.4f} s")
+        if e.kind == 11:
+            return FMUError(f"model exchange: step size underflow at t={e.t:.6f} s")
+        inst = sim.arm if e.fmu == 0 else sim.obj
+        inst.t = e.t
+        if e.kind == 1:
+            return FMUError(f"{inst.label}: input {inst.input_names[e.index]} is {inst.inputs[e.index]} "
+                            f"at t={inst.t:.4f} s")
+        if e.kind == 2:
+            return FMUError(f"{inst.label}: output {inst.output_names[e.index]} is {inst.outputs[e.index]} "
+                            f"at t={inst.t:.4f} s")
+        what = {3: "setting inputs", 5: "getting outputs", 7: "setting time", 8: "setting states",
+                9: "getting derivatives"}.get(e.kind, "model exchange")
+        try:
+            inst.check(int(e.status), what)
+        except FMUError as err:
+            return err
+        return FMUError(f"model exchange: error {e.kind} at t={e.t:.4f} s")

@@ -78,7 +78,10 @@ def arm_ode_model(n: int, spec: ArmSpec | None = None, base_pose=(0.0, 0.0, 0.0)
     visc, coul = ca.vertcat(*par["viscous"]), ca.vertcat(*par["coulomb"])
     friction = visc * qd + coul * ca.tanh(qd / par["coulomb_velocity"])
 
+    articulated = [None] * n
+
     def joint_torque(i, inertia_i):
+        articulated[i] = inertia_i
         # Stiff one-sided spring beyond a limit, critically damped for the joint's articulated inertia.
         stiff = par["torque_limit"][i] / LIMIT_DEFLECTION
         over, under = ca.fmax(q[i] - par["q_max"][i], 0), ca.fmax(par["q_min"][i] - q[i], 0)
@@ -90,6 +93,12 @@ def arm_ode_model(n: int, spec: ArmSpec | None = None, base_pose=(0.0, 0.0, 0.0)
     tsat = ca.fmin(ca.fmax(tau_cmd, -tlim), tlim)
     tmdot = (tsat - tm) / ca.vertcat(*par["motor_time_constant"])
     rhs = ca.Function("rhs", [x, u, p], [ca.vertcat(qd, qdd, tmdot)], ["x", "u", "p"], ["xdot"])
+    # The stiffness is the regularised Coulomb friction's slope at low joint speed, felt through each
+    # joint's articulated inertia: a diagonal approximation of d(qdd)/d(qd) for the Rosenbrock-W
+    # integrator (a W-method: it keeps its order with any approximation), beside the exact d(q')/d(qd).
+    slope = visc + coul / par["coulomb_velocity"] * (1 - ca.tanh(qd / par["coulomb_velocity"]) ** 2)
+    jac = ca.vertcat(ca.SX.eye(n), ca.diag(-slope / ca.vertcat(*articulated)), ca.SX.zeros(n, n))
+    stiff_jacobian = ca.Function("arm_friction_jacobian", [x, u, p], [ca.densify(jac)], ["x", "u", "p"], ["J"])
     pts = fns.points(q, p)
     vel = fns.point_velocities(q, qd, p)
     y = ca.vertcat(q, qd, tm - friction, ca.reshape(pts.T, -1, 1), ca.reshape(vel.T, -1, 1))
@@ -117,7 +126,8 @@ def arm_ode_model(n: int, spec: ArmSpec | None = None, base_pose=(0.0, 0.0, 0.0)
                     for j in range(n + 1) for c in "xy"]
     name = spec.name if spec is not None else f"arm_{n}link"
     return OdeModel(name, states, inputs, params, outputs, rhs, out,
-                    description=f"planar {n}-link arm with motor lag, joint friction and limits")
+                    description=f"planar {n}-link arm with motor lag, joint friction and limits",
+                    stiff_states=tuple(f"qd[{i}]" for i in idx), stiff_jacobian=stiff_jacobian)
 
 
 class Arm:

@@ -12,7 +12,8 @@ from pathlib import Path
 __all__ = ["run_scenario"]
 
 
-def run_scenario(path, out_dir=None, progress: bool = True, overrides: dict | None = None) -> dict:
+def run_scenario(path, out_dir=None, progress: bool = True, overrides: dict | None = None,
+                 profile: bool = False) -> dict:
     """Run a scenario file and write its results directory.
 
     Parameters
@@ -25,6 +26,8 @@ def run_scenario(path, out_dir=None, progress: bool = True, overrides: dict | No
         Print progress lines (position, attempt, joint, simulated time) to stderr.
     overrides : dict, optional
         Dotted scenario fields to replace, e.g. ``{"sequence.positions": 1}``.
+    profile : bool
+        Time the parts of the compiled control periods; ``summary.json`` gets ``profile_us_per_period``.
 
     Returns
     -------
@@ -39,7 +42,7 @@ def run_scenario(path, out_dir=None, progress: bool = True, overrides: dict | No
     scenario = load_scenario(path, overrides=overrides)
     out = Path(out_dir) if out_dir else Path("results") / scenario.name
     out.mkdir(parents=True, exist_ok=True)
-    result = simulate(scenario, progress=progress)
+    result = simulate(scenario, progress=progress, profile=profile)
     summary = write_results(result, out)
     if progress:
         print_summary(summary, out)

@@ -112,6 +112,14 @@ def _displacements(result) -> tuple[float, float]:
     return float(np.max(moved)), float(np.max(moved[first]))
 
 
+def _per_period(profile: dict):
+    """The compiled loop's profile as microseconds per period (None when not profiled)."""
+    periods = profile.get("periods") if profile else None
+    if not periods:
+        return None
+    return {**{k: 1e6 * v / periods for k, v in profile.items() if k != "periods"}, "periods": periods}
+
+
 def _peak_memory_mb():
     """This process's peak resident memory so far, MB (None where the platform does not say)."""
     try:
@@ -161,6 +169,7 @@ def summary_of(result, scores: dict) -> dict:
         "wall_time_s": result.wall_time,
         "real_time_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
         "peak_memory_mb": _peak_memory_mb(),
+        "profile_us_per_period": _per_period(result.profile),
         "mode": sc.simulation.mode,
         "fmi_version": sc.simulation.fmi_version,
         "base_poses": [list(b) for b in result.base_poses],

@@ -4,7 +4,7 @@
 events of the sequence (a joint starts or stops, a move or settle ends, a
 time limit) every period is the same arithmetic: the references follow a
 known profile, detection is a threshold test.  :class:`CompiledSegments`
-hands those periods to ``c/segment_loop.c``, which calls the two FMUs' own
+hands those periods to ``native/c/segment_loop.c``, which calls the two FMUs' own
 FMI functions, the impulse coupling, the controller and the detector
 signal's compiled CasADi functions, and records the trajectory, the ground
 truth and the calibration errors into the observers' own buffers, until the
@@ -26,25 +26,16 @@ returns None and the loop stays in Python.
 from __future__ import annotations
 
 import ctypes
-from importlib import resources
 
 import numpy as np
 
 from ..errors import FMUError, OctocosimError
 from ..grasp.sequence import Phase
+from ..native.fmu_face import FmuFace, fmu_face, indices
 
 __all__ = ["CompiledSegments", "compiled_segments", "segment_library"]
 
 _LL, _D, _P = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p
-
-_FMU_FIELDS = [("comp", _P), ("set_real", _P), ("get_real", _P), ("do_step", _P), ("fmi", _LL), ("n_in", _LL),
-               ("n_out", _LL), ("check_inputs", _LL), ("in_vr", _P), ("out_vr", _P), ("inp", _P), ("out", _P),
-               ("t", _D)]
-
-
-class _Fmu(ctypes.Structure):
-    _fields_ = _FMU_FIELDS
-
 
 class _Fn(ctypes.Structure):
     _fields_ = [("fn", _P), ("mem", _P)]
@@ -57,7 +48,7 @@ def _fields(spec: str, kind):
 class _State(ctypes.Structure):
     """Mirror of ``seg_state`` in c/segment_loop.c (every field 8 bytes, so no padding)."""
 
-    _fields_ = (_fields("n, mode, n_cmd, impulse, nl", _LL) + _fields("h, t", _D) + [("arm", _Fmu), ("obj", _Fmu)]
+    _fields_ = (_fields("n, mode, n_cmd, impulse, nl", _LL) + _fields("h, t", _D) + [("arm", FmuFace), ("obj", FmuFace)]
                 + _fields("n_ao, n_oa", _LL) + _fields("a_out, o_in, o_out, a_in, imp, f_in, p_in, p_out, last, delta", _P)
                 + _fields("q_at, qd_at, tau_at, pts_at", _LL) + [("ctrl", _Fn)]
                 + _fields("c_q, c_qd, c_tm, c_qr, c_qdr, c_qddr, c_state, c_cmd, c_state_out", _P)
@@ -73,7 +64,11 @@ class _State(ctypes.Structure):
                 + _fields("pose_at, contact_at, fc_at, pc_at, truth_on, truth_fill, truth_cap", _LL)
                 + _fields("truth_t, truth_marks, truth_flags, loaded_torque", _P) + [("worst_on", _LL)]
                 + _fields("worst, reached", _P) + _fields("err_kind, err_fmu, err_index, err_status", _LL)
-                + [("err_t", _D)] + _fields("periods, have_errors", _LL))
+                + [("err_t", _D)] + _fields("periods, have_errors, timing", _LL)
+                + _fields("t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record", _D))
+
+#: The parts of a period the compiled loop times when profiling.
+PARTS = ("t_arm", "t_obj", "t_coupling", "t_ctrl", "t_signal", "t_record")
 
 
 BOUNDARY, MEASURED, TIME_LIMIT, BUFFER_FULL, ERROR = range(5)
@@ -82,59 +77,28 @@ _STATUS_WHAT = {3: "setting inputs", 5: "getting outputs"}
 
 
 def segment_library():
-    """The compiled segment loop (built on first use, cached by the hash of its source)."""
-    from ..native.build_cache import cached_build, content_hash
-    from ..native.compiler import compile_shared_library, find_c_compiler
+    """The compiled segment loop (``native/c/segment_loop.c``, built on first use and cached)."""
+    from ..native.c_library import packaged_library
 
-    source = resources.files("octocosim.run").joinpath("c", "segment_loop.c").read_text()
-    flags = "-O2"
-    extra = ["-ffp-contract=off", "-fno-builtin-pow"]  # the arithmetic of Python and numpy: no FMA, libm pow
-    key = content_hash(source, flags, *extra, find_c_compiler())
-
-    def build(tmp):
-        src = tmp / "segment_loop.c"
-        src.write_text(source)
-        compile_shared_library([src], tmp / "segment_loop.so", opt=flags, extra_flags=extra)
-
-    lib = _LIBS.get(key)
-    if lib is None:
-        lib = _LIBS[key] = ctypes.CDLL(str(cached_build("segment_loop", key, build) / "segment_loop.so"))
-        lib.seg_run.argtypes = [ctypes.POINTER(_State)]
-        lib.seg_run.restype = ctypes.c_longlong
+    lib = packaged_library("segment_loop")
+    lib.seg_run.argtypes = [ctypes.POINTER(_State)]
+    lib.seg_run.restype = ctypes.c_longlong
     return lib
-
-
-_LIBS: dict = {}
 
 
 def _ptr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-def _indices(index, length: int) -> np.ndarray:
-    """A slice or an index array as int64 indices."""
-    if isinstance(index, slice):
-        return np.arange(*index.indices(length), dtype=np.int64)
-    return np.ascontiguousarray(index, dtype=np.int64)
-
-
-def _fmu_face(inst) -> _Fmu:
-    calls, dll = inst.calls, inst.calls.dll
-    names = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if inst.fmi == 2 else \
-        ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep")
-    addr = [ctypes.cast(getattr(dll, n), _P).value for n in names]
-    return _Fmu(calls.c.value if hasattr(calls.c, "value") else calls.c, *addr, inst.fmi, len(inst.inputs),
-                len(inst.outputs), int(inst.check_inputs), ctypes.addressof(inst._in_vr),
-                ctypes.addressof(inst._out_vr), _ptr(inst.inputs), _ptr(inst.outputs), inst.t)
-
-
-def compiled_segments(loop):
+def compiled_segments(loop, profile: bool = False):
     """A :class:`CompiledSegments` for `loop`, or None where some part of it has no C face.
 
     Parameters
     ----------
     loop : octocosim.run.loop.ControlLoop
         The loop to compile.
+    profile : bool
+        Time the parts of each compiled period (see :meth:`CompiledSegments.profile`).
     """
     from ..controller.impedance import JointImpedanceController
     from ..cosim.coupling import CoSimulation
@@ -146,7 +110,7 @@ def compiled_segments(loop):
             and type(loop.signal) in (ModelSignal, ObserverSignal)
             and all(isinstance(o, compiled) or getattr(o, "acts_on_events_only", False) for o in loop.observers)):
         return None
-    return CompiledSegments(loop)
+    return CompiledSegments(loop, profile)
 
 
 class CompiledSegments:
@@ -156,9 +120,11 @@ class CompiledSegments:
     ----------
     loop : octocosim.run.loop.ControlLoop
         A loop every part of which has a C face (:func:`compiled_segments` checks).
+    profile : bool
+        Time the parts of each period (clock reads cost about 0.1 us a period).
     """
 
-    def __init__(self, loop):
+    def __init__(self, loop, profile: bool = False):
         from .observers import GroundTruthRecorder, TrajectoryRecorder, WorstFreeMotionError
 
         self.loop = loop
@@ -168,7 +134,7 @@ class CompiledSegments:
         s.n, s.n_cmd, s.h = n, sim.n_cmd, sim.h
         s.mode = 2 if sim.mode == "jacobi" else (0 if sim.order[0] == "arm" else 1)
         self._keep = []  # arrays the C side points into
-        a_out, o_in, o_out, a_in = (self._array(_indices(i, 10 ** 9)) for i in
+        a_out, o_in, o_out, a_in = (self._array(indices(i, 10 ** 9)) for i in
                                     (sim._a_out, sim._o_in, sim._o_out, sim._a_in))
         s.n_ao, s.n_oa = len(a_out), len(a_in)
         s.a_out, s.o_in, s.o_out, s.a_in = (_ptr(a) for a in (a_out, o_in, o_out, a_in))
@@ -176,7 +142,7 @@ class CompiledSegments:
         if s.impulse:
             s.nl = sim._n
             n_obj_out = len(sim.obj.outputs)
-            s.imp, s.f_in, s.p_in, s.p_out = (_ptr(self._array(_indices(i, n_obj_out))) for i in
+            s.imp, s.f_in, s.p_in, s.p_out = (_ptr(self._array(indices(i, n_obj_out))) for i in
                                               (sim._imp, sim._f_in, sim._p_in, sim._p_out))
             s.last = _ptr(sim._last)
             s.delta = _ptr(self._array(np.zeros(5 * s.nl)))
@@ -187,6 +153,7 @@ class CompiledSegments:
             _ptr(b) for b in (ctrl._q, ctrl._qd, ctrl._tm, ctrl._qr, ctrl._qdr, ctrl._qddr, ctrl._state))
         s.c_cmd, s.c_state_out = _ptr(ctrl._out_cmd), _ptr(ctrl._out_state)
         self._signal_faces(loop.signal, n)
+        self._periods = 0
         self._count = self._array(np.zeros(1, dtype=np.int64))
         self._level = self._array(np.zeros(1))
         self._errors = self._array(np.zeros(n))
@@ -195,6 +162,19 @@ class CompiledSegments:
         self.truth = next((o for o in loop.observers if isinstance(o, GroundTruthRecorder)), None)
         self.worst = next((o for o in loop.observers if isinstance(o, WorstFreeMotionError)), None)
         self._recorder_faces(loop)
+        s.timing = int(profile)
+
+    def profile(self) -> dict:
+        """Seconds spent so far in each part of the compiled periods (when built with ``profile=True``).
+
+        Keys: ``arm`` and ``object`` (each FMU's inputs, doStep and outputs), ``coupling``,
+        ``controller``, ``detector`` (the detector signal), ``recording``; and ``periods``.
+        """
+        s = self.state
+        names = ("arm", "object", "coupling", "controller", "detector", "recording")
+        out = {name: getattr(s, part) for name, part in zip(names, PARTS)}
+        out["periods"] = self._periods
+        return out
 
     def _array(self, a: np.ndarray) -> np.ndarray:
         self._keep.append(a)
@@ -257,7 +237,7 @@ class CompiledSegments:
         s, loop = self.state, self.loop
         sim, seq, m = loop.sim, loop.sequence, loop.sequence._move
         s.t, s.t_max = sim.t, t_max
-        s.arm, s.obj = _fmu_face(sim.arm), _fmu_face(sim.obj)
+        s.arm, s.obj = fmu_face(sim.arm), fmu_face(sim.obj)
         s.kind, s.t0, s.duration = _MOVES[m.kind], m.t0, m.duration
         s.joint, s.direction = m.joint, m.direction
         s.q_ref, s.qd_ref, s.qdd_ref = _ptr(seq.q_ref), _ptr(seq.qd_ref), _ptr(seq.qdd_ref)
@@ -328,6 +308,7 @@ class CompiledSegments:
                 continue
             self._before(t_max)
             code = self.lib.seg_run(ctypes.byref(s))
+            self._periods += s.periods
             self._after()
             if code == BOUNDARY:
                 loop.period()

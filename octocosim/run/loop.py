@@ -104,14 +104,20 @@ class ControlLoop:
         Called in order with every :class:`Period`.
     compiled : bool
         Run the periods between events in C where the parts allow it.
+    profile : bool
+        Time the parts of the compiled periods (:meth:`profile`).
     """
 
     def __init__(self, sim, layout, controller, signal, sequence: OctograspSequence,
-                 observers: Sequence[Observer] = (), compiled: bool = True):
+                 observers: Sequence[Observer] = (), compiled: bool = True, profile: bool = False):
         self.sim, self.layout, self.controller = sim, layout, controller
         self.signal, self.sequence, self.observers = signal, sequence, list(observers)
-        self.compiled = compiled
+        self.compiled, self._profile = compiled, profile
         self._segments = None
+
+    def profile(self) -> dict:
+        """Seconds spent in each part of the compiled periods so far (empty if not compiled or not profiled)."""
+        return self._segments.profile() if self._segments and self._profile else {}
 
     def sensors(self):
         """The arm's measured joint angles, rates and torques now (views)."""
@@ -163,7 +169,7 @@ class ControlLoop:
             from .compiled_loop import compiled_segments
 
             if self._segments is None:
-                self._segments = compiled_segments(self) or False
+                self._segments = compiled_segments(self, self._profile) or False
             if self._segments:
                 return self._segments.run_until_done(t_max, limit_name)
         while self.sequence.phase != Phase.DONE:

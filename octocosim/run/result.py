@@ -45,6 +45,8 @@ class RunResult:
         The object at its initial pose.
     sim_time, wall_time : float
         Simulated and wall-clock time, s.
+    profile : dict
+        With profiling on: seconds spent in each part of the compiled control periods.
     """
 
     scenario: object
@@ -65,6 +67,7 @@ class RunResult:
     true_initial: Optional[object] = None
     sim_time: float = 0.0
     wall_time: float = 0.0
+    profile: dict = field(default_factory=dict)
 
     @property
     def models(self) -> list[dict]:

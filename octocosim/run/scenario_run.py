@@ -36,14 +36,17 @@ class ScenarioRun:
         A validated scenario.
     progress : bool
         Print progress lines to stderr.
+    profile : bool
+        Time the parts of the compiled control periods (``RunResult.profile``).
     """
 
-    def __init__(self, scenario, progress: bool = False):
+    def __init__(self, scenario, progress: bool = False, profile: bool = False):
         from .scene import Scene
 
         self.scenario = scenario
         self.scene = Scene(scenario)
         self.progress = progress
+        self.profile = profile
         self.rng = np.random.default_rng(scenario.sequence.seed)
 
     def controller(self):
@@ -70,7 +73,7 @@ class ScenarioRun:
         sc, scene = self.scenario, self.scene
         result = RunResult(sc, scene.n, true_initial=scene.object_spec.polygon(sc.object_pose))
         t_wall = time.perf_counter()
-        sim = seq = None
+        sim = seq = loop = None
         try:
             result.calibration = cal = self.calibrate()
             self._say(f"detection thresholds ({sc.detection.unit}): {np.array2string(cal.thresholds, precision=4)}")
@@ -81,7 +84,7 @@ class ScenarioRun:
             ctrl, signal = self.controller()
             sim = scene.simulation(tuple(sc.base_pose), self._initial_configuration(), sc.object_pose)
             loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, self._observers(result, ctrl, cal, signal),
-                               compiled=sc.simulation.loop == "compiled")
+                               compiled=sc.simulation.loop == "compiled", profile=self.profile)
             for position in range(sc.sequence.positions):
                 self._start_position(result, loop, position)
                 loop.run_until_done(sc.simulation.max_time, "simulation.max_time")
@@ -100,6 +103,8 @@ class ScenarioRun:
                                         if sim is not None else tuple(sc.object_pose))
             if sim is not None:
                 scene.free(sim)
+            if loop is not None:
+                result.profile = loop.profile()
             truth = getattr(self, "_truth", None)
             result.truth = truth.table() if truth is not None else None
         return result
@@ -149,7 +154,7 @@ class ScenarioRun:
                 "phase": seq.phase, "joint": seq.moving_joint + 1}
 
 
-def simulate(scenario, overrides: dict | None = None, progress: bool = False) -> RunResult:
+def simulate(scenario, overrides: dict | None = None, progress: bool = False, profile: bool = False) -> RunResult:
     """Run a scenario and return what it gathered, without writing files.
 
     Parameters
@@ -160,6 +165,8 @@ def simulate(scenario, overrides: dict | None = None, progress: bool = False) ->
         Dotted scenario fields to replace, e.g. ``{"sequence.positions": 1}``.
     progress : bool
         Print progress lines to stderr.
+    profile : bool
+        Time the parts of the compiled control periods into ``RunResult.profile``.
 
     Returns
     -------
@@ -171,4 +178,4 @@ def simulate(scenario, overrides: dict | None = None, progress: bool = False) ->
         sc = scenario.with_changes(**overrides) if overrides else scenario
     else:
         sc = load_scenario(scenario, overrides=overrides)
-    return ScenarioRun(sc, progress=progress).execute()
+    return ScenarioRun(sc, progress=progress, profile=profile).execute()

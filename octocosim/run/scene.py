@@ -143,7 +143,7 @@ class Scene:
             arm.free()
             raise
         if kind == "me":
-            return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol)
+            return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol, compiled=s.loop == "compiled")
         return CoSimulation(arm, obj, self.h, self.n, mode=s.mode, order=s.order)
 
     @staticmethod

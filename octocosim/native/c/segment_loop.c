@@ -15,35 +15,13 @@
  * functions, called through their octo_call_* entry points: a run with this
  * loop is bit for bit the run without it.
  */
-#include <math.h>
-#include <stdbool.h>
-#include <stddef.h>
 #include <string.h>
+#include <time.h>
 
-typedef int (*octo_call)(const void *mem);
-/* FMI 2.0 and 3.0 real/float64 access and doStep */
-typedef int (*fmi2_set_real)(void *c, const unsigned int *vr, size_t n, const double *v);
-typedef int (*fmi2_get_real)(void *c, const unsigned int *vr, size_t n, double *v);
-typedef int (*fmi2_do_step)(void *c, double t, double h, int no_prior);
-typedef int (*fmi3_set_f64)(void *c, const unsigned int *vr, size_t n, const double *v, size_t nv);
-typedef int (*fmi3_get_f64)(void *c, const unsigned int *vr, size_t n, double *v, size_t nv);
-typedef int (*fmi3_do_step)(void *c, double t, double h, bool no_set, bool *event, bool *terminate, bool *early,
-                            double *last);
+#include "fmu_calls.h"
 
 enum { SEG_BOUNDARY = 0, SEG_MEASURED = 1, SEG_TIME_LIMIT = 2, SEG_BUFFER_FULL = 3, SEG_ERROR = 4 };
 enum { MOVE_SWEEP = 1, MOVE_SETTLE = 2, MOVE_MINJERK = 3 };
-/* error kinds (for Python's message) */
-enum { ERR_NONE = 0, ERR_INPUT_NONFINITE = 1, ERR_OUTPUT_NONFINITE = 2, ERR_STATUS_SET = 3, ERR_STATUS_STEP = 4,
-       ERR_STATUS_GET = 5, ERR_CASADI = 6 };
-
-typedef struct {
-    void *comp;
-    void *set_real, *get_real, *do_step;
-    long long fmi, n_in, n_out, check_inputs;
-    const unsigned int *in_vr, *out_vr;
-    double *in, *out;
-    double t;
-} seg_fmu;
 
 typedef struct {
     octo_call fn;
@@ -103,63 +81,18 @@ typedef struct {
     double *worst;
     long long *reached;
     /* what stopped the segment */
-    long long err_kind, err_fmu, err_index, err_status;
-    double err_t;
+    seg_error err;
     long long periods, have_errors;
+    /* profiling (when timing is non-zero): seconds spent in each part, accumulated */
+    long long timing;
+    double t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record;
 } seg_state;
 
-/* ---- FMI calls ---------------------------------------------------------------------------- */
-static int fmu_write(seg_state *s, seg_fmu *f, int which) {
-    long long i;
-    int st;
-    if (f->n_in == 0) return 0;
-    if (f->check_inputs) {
-        for (i = 0; i < f->n_in; i++)
-            if (!isfinite(f->in[i])) {
-                s->err_kind = ERR_INPUT_NONFINITE; s->err_fmu = which; s->err_index = i; s->err_t = f->t;
-                return 1;
-            }
-    }
-    st = f->fmi == 2 ? ((fmi2_set_real)f->set_real)(f->comp, f->in_vr, (size_t)f->n_in, f->in)
-                     : ((fmi3_set_f64)f->set_real)(f->comp, f->in_vr, (size_t)f->n_in, f->in, (size_t)f->n_in);
-    if (st > 1) {
-        s->err_kind = ERR_STATUS_SET; s->err_fmu = which; s->err_status = st; s->err_t = f->t;
-        return 1;
-    }
-    return 0;
-}
-
-static int fmu_read(seg_state *s, seg_fmu *f, int which) {
-    long long i;
-    int st = f->fmi == 2 ? ((fmi2_get_real)f->get_real)(f->comp, f->out_vr, (size_t)f->n_out, f->out)
-                         : ((fmi3_get_f64)f->get_real)(f->comp, f->out_vr, (size_t)f->n_out, f->out, (size_t)f->n_out);
-    if (st > 1) {
-        s->err_kind = ERR_STATUS_GET; s->err_fmu = which; s->err_status = st; s->err_t = f->t;
-        return 1;
-    }
-    for (i = 0; i < f->n_out; i++)
-        if (!isfinite(f->out[i])) {
-            s->err_kind = ERR_OUTPUT_NONFINITE; s->err_fmu = which; s->err_index = i; s->err_t = f->t;
-            return 1;
-        }
-    return 0;
-}
-
-static int fmu_step(seg_state *s, seg_fmu *f, int which, double h) {
-    int st;
-    if (f->fmi == 2) {
-        st = ((fmi2_do_step)f->do_step)(f->comp, f->t, h, 1);
-    } else {
-        bool ev = false, term = false, early = false;
-        double last = 0.0;
-        st = ((fmi3_do_step)f->do_step)(f->comp, f->t, h, true, &ev, &term, &early, &last);
-    }
-    if (st > 1) {
-        s->err_kind = ERR_STATUS_STEP; s->err_fmu = which; s->err_status = st; s->err_t = f->t;
-        return 1;
-    }
-    f->t += h;
-    return fmu_read(s, f, which);
+static double now(const seg_state *s) {
+    struct timespec ts;
+    if (!s->timing) return 0.0;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 /* ---- coupling ---------------------------------------------------------------------------- */
@@ -201,24 +134,47 @@ static void push_object_to_arm(seg_state *s) {
     }
 }
 
+/* one FMU's part of a step: inputs, doStep, outputs (timed into *acc when profiling) */
+static int fmu_advance(seg_state *s, seg_fmu *f, int which, double *acc) {
+    const double t0 = now(s);
+    int bad = fmu_write(&s->err, f, which) || fmu_step(&s->err, f, which, s->h);
+    if (s->timing) *acc += now(s) - t0;
+    return bad;
+}
+
+static void couple(seg_state *s, int to_object) {
+    const double t0 = now(s);
+    if (to_object) push_arm_to_object(s); else push_object_to_arm(s);
+    if (s->timing) s->t_coupling += now(s) - t0;
+}
+
 static int cosim_step(seg_state *s, const double *cmd) {
     long long i;
     for (i = 0; i < s->n_cmd; i++) s->arm.in[i] = cmd[i];
     if (s->mode == 2) { /* Jacobi */
-        if (fmu_write(s, &s->arm, 0) || fmu_write(s, &s->obj, 1)) return 1;
-        if (fmu_step(s, &s->arm, 0, s->h) || fmu_step(s, &s->obj, 1, s->h)) return 1;
-        push_arm_to_object(s);
-        push_object_to_arm(s);
+        if (fmu_write(&s->err, &s->arm, 0) || fmu_write(&s->err, &s->obj, 1)) return 1;
+        {
+            const double t0 = now(s);
+            if (fmu_step(&s->err, &s->arm, 0, s->h)) return 1;
+            if (s->timing) s->t_arm += now(s) - t0;
+        }
+        {
+            const double t0 = now(s);
+            if (fmu_step(&s->err, &s->obj, 1, s->h)) return 1;
+            if (s->timing) s->t_obj += now(s) - t0;
+        }
+        couple(s, 1);
+        couple(s, 0);
     } else if (s->mode == 0) { /* Gauss-Seidel, arm first */
-        if (fmu_write(s, &s->arm, 0) || fmu_step(s, &s->arm, 0, s->h)) return 1;
-        push_arm_to_object(s);
-        if (fmu_write(s, &s->obj, 1) || fmu_step(s, &s->obj, 1, s->h)) return 1;
-        push_object_to_arm(s);
+        if (fmu_advance(s, &s->arm, 0, &s->t_arm)) return 1;
+        couple(s, 1);
+        if (fmu_advance(s, &s->obj, 1, &s->t_obj)) return 1;
+        couple(s, 0);
     } else { /* Gauss-Seidel, object first */
-        if (fmu_write(s, &s->obj, 1) || fmu_step(s, &s->obj, 1, s->h)) return 1;
-        push_object_to_arm(s);
-        if (fmu_write(s, &s->arm, 0) || fmu_step(s, &s->arm, 0, s->h)) return 1;
-        push_arm_to_object(s);
+        if (fmu_advance(s, &s->obj, 1, &s->t_obj)) return 1;
+        couple(s, 0);
+        if (fmu_advance(s, &s->arm, 0, &s->t_arm)) return 1;
+        couple(s, 1);
     }
     s->t += s->h;
     return 0;
@@ -227,7 +183,7 @@ static int cosim_step(seg_state *s, const double *cmd) {
 /* ---- the detector signal --------------------------------------------------------------- */
 static int call(seg_state *s, seg_fn f) {
     if (f.fn(f.mem)) {
-        s->err_kind = ERR_CASADI; s->err_t = s->t;
+        s->err.kind = ERR_CASADI; s->err.t = s->t;
         return 1;
     }
     return 0;
@@ -380,7 +336,7 @@ static void record(seg_state *s, double t, long long joint, const double *cmd) {
 /* ---- the periods of one move --------------------------------------------------------------- */
 long long seg_run(seg_state *s) {
     const long long n = s->n;
-    s->err_kind = ERR_NONE;
+    s->err.kind = ERR_NONE;
     s->periods = 0;
     for (;;) {
         const double t = s->t, tl = t - s->t0;
@@ -395,6 +351,7 @@ long long seg_run(seg_state *s) {
         if (s->kind != MOVE_SWEEP && tl >= s->duration) return SEG_BOUNDARY;
         /* sense: the detector signal's errors (None for the model reference outside a prediction) */
         int have_errors = 1;
+        double t_sig = now(s), t_part;
         s->have_errors = 1;
         if (s->signal == 1) {
             if (observer_measure(s, q, qd, tau, s->errors)) return SEG_ERROR;
@@ -404,6 +361,7 @@ long long seg_run(seg_state *s) {
             have_errors = 0;
             s->have_errors = 0;
         }
+        if (s->timing) s->t_signal += now(s) - t_sig;
         if (sweeping) {
             const long long j = s->joint;
             double p, v, a, e_j, m = 0.0;
@@ -438,6 +396,7 @@ long long seg_run(seg_state *s) {
             if (joint > *s->reached) *s->reached = joint;
         }
         /* the controller */
+        t_part = now(s);
         memcpy(s->c_q, q, n * sizeof(double));
         memcpy(s->c_qd, qd, n * sizeof(double));
         memcpy(s->c_tm, tau, n * sizeof(double));
@@ -446,7 +405,9 @@ long long seg_run(seg_state *s) {
         memcpy(s->c_qddr, s->qdd_ref, n * sizeof(double));
         if (call(s, s->ctrl)) return SEG_ERROR;
         memcpy(s->c_state, s->c_state_out, 2 * n * sizeof(double));
+        if (s->timing) { const double t1 = now(s); s->t_ctrl += t1 - t_part; t_part = t1; }
         record(s, t, joint, s->c_cmd);
+        if (s->timing) { const double t1 = now(s); s->t_record += t1 - t_part; t_part = t1; }
         /* the signal advances: the model predicts the next period while a joint sweeps */
         if (s->signal == 0) {
             if (sweeping) {
@@ -461,6 +422,7 @@ long long seg_run(seg_state *s) {
                 *s->has_model = 0;
             }
         }
+        if (s->timing) s->t_signal += now(s) - t_part;
         s->periods++;
         if (cosim_step(s, s->c_cmd)) return SEG_ERROR;
     }
