@@ -7,7 +7,8 @@ import pytest
 import shapely
 from synthetic_evidence import SHAPES, make_evidence
 
-from octocosim.grasp.evidence import Evidence, localise_contact
+from octocosim.grasp.evidence import Evidence
+from octocosim.grasp.localisation import localise_contact
 from octocosim.physics.arm import load_arm
 
 

@@ -183,6 +183,17 @@ class HullConfig(_Strict):
     off again (see :func:`octocosim.grasp.reconstruction.reconstruct`).
     """
 
+    method: Literal["ich", "evidence"] = Field(
+        "ich", description="object model: the paper's inverse convex hull of the arm's configurations ('ich'), "
+                           "or the shape through the localised contacts clear of the swept free space ('evidence')")
+    extent: Union[NonNegativeFloat, Literal["auto"]] = Field(
+        "auto", description="evidence model: how far beyond its contacts' hull the model may reach where no "
+                            "contact half-plane or swept free space bounds it, m (auto: twice the largest link radius)")
+    convex: bool = Field(True, description="evidence model: the object is convex (each contact's tangent line "
+                                           "bounds it)")
+    torque_noise: Union[PositiveFloat, Literal["auto"]] = Field(
+        "auto", description="evidence model: standard deviation of the external joint torque estimate, N.m "
+                            "(auto: the momentum observer's free-motion error from the calibration, at least 1e-4)")
     a_exp: Union[PositiveFloat, Literal["auto"]] = Field(0.05, description="distance inversion exponent")
     points_per_link: PositiveInt = Field(100, le=10000)
     configurations: Literal["end", "contacts"] = Field(

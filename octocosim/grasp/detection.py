@@ -115,11 +115,16 @@ class ModelSignal:
     unit = "rad"
     column = "q_model"
 
-    def __init__(self, arm, gains, dt: float, feed_forward: bool):
+    def __init__(self, arm, gains, dt: float, feed_forward: bool, localiser_gain: float | None = None):
+        from ..controller.momentum_observer import MomentumObserver
         from ..controller.reference_model import ReferenceModel
 
         self.model = ReferenceModel(arm, gains, dt, feed_forward=feed_forward)
         self._q_model = None
+        # Detection compares angles; where contacts must be localised along the links, a
+        # momentum observer runs beside the model for the external torques.
+        self.localiser = None if localiser_gain is None else MomentumObserver(arm, dt, localiser_gain)
+        self._base = np.zeros(arm.n)
 
     def reset(self, q, qd, tau) -> None:
         """The arm was (re)placed, untouched, at the measured state.
@@ -127,9 +132,13 @@ class ModelSignal:
         Parameters
         ----------
         q, qd, tau : ndarray, shape (n,)
-            Measured angles, rates and torques (unused: the model waits for :meth:`restart`).
+            Measured angles, rates and torques (the model waits for :meth:`restart`; the
+            localiser, if any, starts again here).
         """
         self._q_model = None
+        if self.localiser is not None:
+            self.localiser.reset(q, qd, tau)
+            self._base = self.localiser.r.copy()
 
     def measure(self, q, qd, tau):
         """The errors at this period (None while the model has no prediction).
@@ -139,9 +148,18 @@ class ModelSignal:
         q : ndarray, shape (n,)
             Measured joint angles, rad.
         qd, tau : ndarray, shape (n,)
-            Measured rates and torques (unused).
+            Measured rates (rad/s) and torques (N.m), read by the localiser only.
         """
+        if self.localiser is not None:
+            self.localiser.update(q, qd, tau)
         return None if self._q_model is None else self._q_model - q
+
+    def external_torque(self):
+        """The change of the estimated external joint torques since the sweep began (N.m), or None.
+
+        Only with a localiser (``localiser_gain``).
+        """
+        return None if self.localiser is None else self.localiser.r - self._base
 
     def restart(self, q, qd, tau, controller_state) -> None:
         """A sweep begins: the model takes the measured state.
@@ -156,6 +174,8 @@ class ModelSignal:
             The controller's torque-loop memory, which the model's controller takes over.
         """
         self.model.sync(q, qd, tau, controller_state)
+        if self.localiser is not None:
+            self._base = self.localiser.r.copy()
 
     def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
         """After the controller: predict the next period, only while a joint sweeps.
@@ -231,6 +251,10 @@ class ObserverSignal:
         """
         return self._base - self.observer.update(q, qd, tau)
 
+    def external_torque(self):
+        """The change of the estimated external joint torques since the sweep began, N.m."""
+        return self.observer.r - self._base
+
     def restart(self, q, qd, tau, controller_state) -> None:
         """A sweep begins: the errors count from the present residual.
 
@@ -266,7 +290,8 @@ class ObserverSignal:
         return self.observer.r.copy()
 
 
-def detector_signal(method: str, arm, gains, dt: float, feed_forward: bool, observer_gain: float) -> DetectorSignal:
+def detector_signal(method: str, arm, gains, dt: float, feed_forward: bool, observer_gain: float,
+                    localise: bool = False) -> DetectorSignal:
     """The signal of detection `method` (``'reference_model'`` or ``'momentum_observer'``).
 
     Parameters
@@ -283,9 +308,12 @@ def detector_signal(method: str, arm, gains, dt: float, feed_forward: bool, obse
         The controller adds the computed torque of the reference.
     observer_gain : float
         Momentum observer bandwidth, 1/s.
+    localise : bool
+        The external torques are wanted too (:meth:`ModelSignal.external_torque`): the model
+        reference then runs a momentum observer beside it.
     """
     if method == "reference_model":
-        return ModelSignal(arm, gains, dt, feed_forward)
+        return ModelSignal(arm, gains, dt, feed_forward, observer_gain if localise else None)
     if method == "momentum_observer":
         return ObserverSignal(arm, dt, observer_gain)
     raise ValueError(f"detection method {method!r}: expected 'reference_model' or 'momentum_observer'")

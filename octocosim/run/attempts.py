@@ -27,6 +27,8 @@ class AttemptRecorder:
         The arm, the object and their layouts.
     true_initial : shapely.Polygon
         The object at its initial pose (for scoring only).
+    evidence : octocosim.run.evidence_recorder.EvidenceRecorder, optional
+        The touch evidence, with ``hull.method: evidence``.
 
     Attributes
     ----------
@@ -35,16 +37,22 @@ class AttemptRecorder:
         (believed), ``q``, ``points`` (chain seen from the believed base),
         ``true_points`` and ``contact_points`` (the chain at each detected contact).
     reconstructions : list of dict
-        After each attempt: ``polygon``, ``origin``, ``a_exp``,
-        ``area_error_initial``, ``area_error_final``, or ``error``.
+        After each attempt: ``polygon``, ``area_error_initial``, ``area_error_final``, or ``error``;
+        with the inverse convex hull ``origin`` and ``a_exp``; with the evidence model
+        (``hull.method: evidence``) the ``contacts`` kept and ``dropped``, and the inverse
+        convex hull's errors beside (``area_error_ich_initial``, ``area_error_ich_final``).
+    touch_models : list of octocosim.grasp.touch_model.TouchModel
+        With ``hull.method: evidence``: the model after each attempt.
     base : tuple
         The base pose the arm believes it has at the current position; set by the run.
     """
 
     acts_on_events_only = True  # attempts end on events: the compiled loop may skip the other periods
 
-    def __init__(self, scene, true_initial):
+    def __init__(self, scene, true_initial, evidence=None):
         self.scene = scene
+        self.evidence = evidence
+        self.touch_models: list = []
         self.true_initial = true_initial
         self.attempts: list[dict] = []
         self.reconstructions: list[dict] = []
@@ -77,7 +85,6 @@ class AttemptRecorder:
             for scoring).
         """
         from ..grasp.metrics import area_error
-        from ..grasp.reconstruction import reconstruct
 
         scene = self.scene
         position, attempt, base = sequence.position, sequence.attempt, self.base
@@ -91,21 +98,49 @@ class AttemptRecorder:
         self.attempts.append({"position": position + 1, "attempt": attempt + 1, "t": t,
                               "base_pose": [float(b) for b in base], "q": q.tolist(), "points": pts.tolist(),
                               "true_points": true_pts.tolist(), "contact_points": touched})
-        hull = scene.scenario.hull
+        final = scene.object_spec.polygon(obj_out[scene.object_layout.pose])
+        entry = {"after_attempt": len(self.attempts), "position": position + 1, "t": t}
+        try:
+            ich = self._inverse_hull()
+        except OctocosimError as e:
+            ich = None
+            if self.evidence is None:
+                self.reconstructions.append({**entry, "error": str(e)})
+                return
+            entry["ich_error"] = str(e)
+        if self.evidence is None:
+            entry.update(polygon=ich.polygon, origin=ich.origin.tolist(), a_exp=ich.a_exp)
+        else:
+            model = self._touch_model()
+            if model.polygon.is_empty:
+                self.reconstructions.append({**entry, "error": "no contact localised yet"})
+                return
+            self.touch_models.append(model)
+            entry.update(polygon=model.polygon, contacts=len(model.contacts), dropped=len(model.dropped))
+            if ich is not None:
+                # the paper's model of the same run, the baseline the evidence model is compared with
+                entry.update(area_error_ich_initial=area_error(ich.polygon, self.true_initial),
+                             area_error_ich_final=area_error(ich.polygon, final))
+        entry.update(area_error_initial=area_error(entry["polygon"], self.true_initial),
+                     area_error_final=area_error(entry["polygon"], final))
+        self.reconstructions.append(entry)
+
+    def _inverse_hull(self):
+        """The paper's inverse convex hull of the end (and contact) configurations so far."""
+        from ..grasp.reconstruction import reconstruct
+
+        hull = self.scene.scenario.hull
         contacts = ([np.array(c) for a in self.attempts for c in a["contact_points"]]
                     if hull.configurations == "contacts" else [])
-        try:
-            res = reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
-                              radius=scene.radius, contacts=contacts)
-        except OctocosimError as e:
-            self.reconstructions.append({"after_attempt": len(self.attempts), "error": str(e)})
-            return
-        final = scene.object_spec.polygon(obj_out[scene.object_layout.pose])
-        self.reconstructions.append({
-            "after_attempt": len(self.attempts), "position": position + 1, "t": t, "polygon": res.polygon,
-            "origin": res.origin.tolist(), "a_exp": res.a_exp,
-            "area_error_initial": area_error(res.polygon, self.true_initial),
-            "area_error_final": area_error(res.polygon, final)})
+        return reconstruct([np.array(a["points"]) for a in self.attempts], hull.points_per_link, hull.a_exp,
+                           radius=self.scene.radius, contacts=contacts)
+
+    def _touch_model(self):
+        """The model through the localised contacts, clear of the swept free space."""
+        from ..grasp.touch_model import touch_model
+
+        hull = self.scene.scenario.hull
+        return touch_model(self.evidence.evidence, extent=self.scene.hull_extent(), convex=hull.convex)
 
     def latest_model(self):
         """The newest reconstruction's polygon, or None."""

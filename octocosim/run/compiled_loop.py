@@ -65,7 +65,8 @@ class _State(ctypes.Structure):
                 + _fields("truth_t, truth_marks, truth_flags, loaded_torque", _P) + [("worst_on", _LL)]
                 + _fields("worst, reached", _P) + _fields("err_kind, err_fmu, err_index, err_status", _LL)
                 + [("err_t", _D)] + _fields("periods, have_errors, timing", _LL)
-                + _fields("t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record", _D))
+                + _fields("t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record", _D)
+                + [("localise", _LL), ("o_scratch", _P)])
 
 #: The parts of a period the compiled loop times when profiling.
 PARTS = ("t_arm", "t_obj", "t_coupling", "t_ctrl", "t_signal", "t_record")
@@ -190,15 +191,22 @@ class CompiledSegments:
             s.r_x_out, s.r_st_out = _ptr(ref._out_x), _ptr(ref._out_st)
             self._has_model = self._array(np.zeros(1, dtype=np.int64))
             s.has_model = _ptr(self._has_model)
+            if signal.localiser is not None:
+                s.localise = 1
+                s.o_scratch = _ptr(self._array(np.zeros(n)))
+                self._observer_faces(signal.localiser, n)
         else:
             s.signal = 1
-            obs = signal.observer
-            s.mom = _Fn(*obs._f.native())
-            s.m_q, s.m_qd, s.m_mom, s.m_beta = _ptr(obs._q), _ptr(obs._qd), _ptr(obs._mom), _ptr(obs._beta)
-            s.o_dt, s.o_gain = obs.dt, obs.gain
-            s.o_work = _ptr(self._array(np.zeros(n)))
-            self._started = self._array(np.zeros(1, dtype=np.int64))
-            s.o_started = _ptr(self._started)
+            self._observer_faces(signal.observer, n)
+
+    def _observer_faces(self, obs, n: int) -> None:
+        s = self.state
+        s.mom = _Fn(*obs._f.native())
+        s.m_q, s.m_qd, s.m_mom, s.m_beta = _ptr(obs._q), _ptr(obs._qd), _ptr(obs._mom), _ptr(obs._beta)
+        s.o_dt, s.o_gain = obs.dt, obs.gain
+        s.o_work = _ptr(self._array(np.zeros(n)))
+        self._started = self._array(np.zeros(1, dtype=np.int64))
+        s.o_started = _ptr(self._started)
 
     def _recorder_faces(self, loop) -> None:
         from ..physics.signals import block
@@ -252,8 +260,8 @@ class CompiledSegments:
         signal = loop.signal
         if s.signal == 0:
             self._has_model[0] = signal._q_model is not None
-        else:
-            obs = signal.observer
+        if s.signal == 1 or s.localise:
+            obs = signal.observer if s.signal == 1 else signal.localiser
             s.o_r, s.o_p0, s.o_int, s.o_prev = _ptr(obs.r), _ptr(obs._p0), _ptr(obs._integral), _ptr(obs._prev)
             s.o_base = _ptr(signal._base)
             self._started[0] = obs._started
@@ -281,8 +289,8 @@ class CompiledSegments:
         signal = loop.signal
         if s.signal == 0:
             signal._q_model = signal.model._x[:loop.layout.n] if self._has_model[0] else None
-        else:
-            signal.observer._started = bool(self._started[0])
+        if s.signal == 1 or s.localise:
+            (signal.observer if s.signal == 1 else signal.localiser)._started = bool(self._started[0])
         if self.trajectory is not None:
             self.trajectory.table.filled(s.traj_fill)
         if self.truth is not None:

@@ -48,6 +48,8 @@ class ChunkedTable:
     ...     spilled.append([0.1 * k, k])
     >>> spilled.column("x").tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
     True
+    >>> spilled.rows(3)[:, 1].tolist()
+    [3.0, 4.0]
     """
 
     def __init__(self, columns: Sequence[str], dtype=float, chunk: int = 16384, spill: bool = False):
@@ -121,6 +123,30 @@ class ChunkedTable:
         yield from self._full
         if self._fill:
             yield self._block[:self._fill]
+
+    def rows(self, start: int) -> np.ndarray:
+        """The rows from `start` to the last filled one, as one array (a copy).
+
+        Parameters
+        ----------
+        start : int
+            Index of the first row wanted.
+        """
+        size, n = self.chunk * self.width, len(self)
+        start = max(0, min(int(start), n))
+        parts, first = [], start // self.chunk
+        in_file = self._spilled
+        for k in range(first, (n + self.chunk - 1) // self.chunk):
+            if k < in_file:
+                self._file.seek(k * size * self.dtype.itemsize)
+                b = np.fromfile(self._file, dtype=self.dtype, count=size).reshape(self.chunk, self.width)
+            elif k - in_file < len(self._full):
+                b = self._full[k - in_file]
+            else:
+                b = self._block[:self._fill]
+            lo = start - k * self.chunk if k == first else 0
+            parts.append(b[lo:])
+        return np.concatenate(parts) if parts else np.zeros((0, self.width), dtype=self.dtype)
 
     def close(self) -> None:
         """Release the spill file, if any (the table is empty afterwards)."""

@@ -47,6 +47,8 @@ class RunResult:
         Simulated and wall-clock time, s.
     profile : dict
         With profiling on: seconds spent in each part of the compiled control periods.
+    evidence : octocosim.run.evidence_recorder.EvidenceRecorder or None
+        The touch evidence gathered (``hull.method: evidence``).
     """
 
     scenario: object
@@ -68,6 +70,7 @@ class RunResult:
     sim_time: float = 0.0
     wall_time: float = 0.0
     profile: dict = field(default_factory=dict)
+    evidence: Optional[object] = None
 
     @property
     def models(self) -> list[dict]:

@@ -111,18 +111,31 @@ class ScenarioRun:
 
     def _observers(self, result: RunResult, ctrl, cal, signal) -> list:
         from .attempts import AttemptRecorder
+        from .evidence_recorder import EvidenceRecorder
         from .observers import GroundTruthRecorder, Progress, TrajectoryRecorder
 
         sc, scene = self.scenario, self.scene
-        self._attempts = AttemptRecorder(scene, result.true_initial)
         truth = GroundTruthRecorder(scene, scene.loaded_torque(ctrl.gains, cal.thresholds))
         trajectory = TrajectoryRecorder(scene, signal.column, sc.simulation.record_every)
+        self._evidence = (EvidenceRecorder(scene, trajectory.table, noise=self._torque_noise(cal))
+                          if sc.hull.method != "ich" else None)
+        result.evidence = self._evidence
+        self._attempts = AttemptRecorder(scene, result.true_initial, self._evidence)
         result.attempts, result.reconstructions = self._attempts.attempts, self._attempts.reconstructions
         result.trajectory = trajectory.table
         self._truth = truth
         progress = ([Progress(sc.sequence.positions, sc.sequence.attempts_per_position, self._attempts)]
                     if self.progress else [])
-        return [self._attempts, *progress, truth, trajectory]
+        gather = [self._evidence] if self._evidence is not None else []
+        return [*gather, self._attempts, *progress, truth, trajectory]
+
+    def _torque_noise(self, cal) -> float:
+        """``hull.torque_noise``: as given, or the observer's calibrated free-motion error (at least 1e-4 N.m)."""
+        sc = self.scenario
+        if sc.hull.torque_noise != "auto":
+            return float(sc.hull.torque_noise)
+        worst = cal.free_motion_error if sc.detection.method == "momentum_observer" else np.zeros(0)
+        return max(float(np.max(worst, initial=0.0)), 1e-4)
 
     def _start_position(self, result: RunResult, loop: ControlLoop, position: int) -> None:
         """Place the base for `position` (0-based), reset the arm there, and begin the sequence."""
@@ -142,6 +155,8 @@ class ScenarioRun:
         result.base_poses.append(tuple(float(b) for b in base))
         result.true_base_poses.append(tuple(float(b) for b in true_base))
         self._attempts.base = base
+        if self._evidence is not None:
+            self._evidence.set_base(sim.t, base)
         loop.sequence.start_position(sim.t, loop.sensors()[0], position)
         loop.signal.reset(*loop.sensors())
 

@@ -169,7 +169,8 @@ class Scene:
         gains = impedance_gains(self.arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd,
                                 c.damping_inertia)
         d = self.scenario.detection
-        signal = detector_signal(d.method, self.arm, gains, self.h, c.feed_forward, d.observer_gain)
+        signal = detector_signal(d.method, self.arm, gains, self.h, c.feed_forward, d.observer_gain,
+                                 localise=self.scenario.hull.method != "ich")
         return JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward), signal
 
     def move_time(self, q_from, q_to) -> float:
@@ -220,6 +221,11 @@ class Scene:
             cfg = cfg.model_copy(update=config_changes)
         return OctograspSequence(self.n, cfg, detector, self.sweep_limits() if sweep_limits is None else sweep_limits,
                                  self.move_time, self.sweep_speeds())
+
+    def hull_extent(self) -> float:
+        """``hull.extent``, m: as given, or twice the links' largest capsule radius."""
+        ext = self.scenario.hull.extent
+        return 2.0 * float(np.max(self.radius)) if ext == "auto" else float(ext)
 
     def loaded_torque(self, gains, thresholds) -> np.ndarray:
         """The contact torque about each joint that the detector should see: its threshold in N.m.

@@ -86,6 +86,9 @@ typedef struct {
     /* profiling (when timing is non-zero): seconds spent in each part, accumulated */
     long long timing;
     double t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record;
+    /* with the model reference: a momentum observer beside it, to localise contacts (o_* fields) */
+    long long localise;
+    double *o_scratch;
 } seg_state;
 
 static double now(const seg_state *s) {
@@ -355,6 +358,10 @@ long long seg_run(seg_state *s) {
         s->have_errors = 1;
         if (s->signal == 1) {
             if (observer_measure(s, q, qd, tau, s->errors)) return SEG_ERROR;
+        } else if (s->localise && observer_measure(s, q, qd, tau, s->o_scratch)) {
+            return SEG_ERROR;
+        }
+        if (s->signal == 1) {
         } else if (*s->has_model) {
             for (i = 0; i < n; i++) s->errors[i] = s->r_x[i] - q[i];
         } else {

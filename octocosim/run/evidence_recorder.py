@@ -1,0 +1,250 @@
+"""Gathering touch evidence during a run: the swept free space and the localised contacts.
+
+:class:`EvidenceRecorder` is an observer of the control loop.  It builds an
+:class:`~octocosim.grasp.evidence.Evidence` from what the arm itself
+measures:
+
+* **free space** -- every recorded configuration (the trajectory's joint
+  angles, every ``simulation.record_every`` periods), placed at the base the
+  arm believes it has: its capsules cannot overlap the object;
+* **contacts** -- at each detection, the change of the estimated external
+  joint torques since the sweep began (the momentum observer's, the
+  detector's own or one run beside the model reference) localises the new
+  contact along its link (:func:`~octocosim.grasp.evidence.localise_contact`);
+  the configuration at the detection joins the free space too.
+
+A detection whose torques do not fit a single contact on a link (no torque
+over the noise, or a fit whose residual is far beyond the noise) is kept in
+:attr:`EvidenceRecorder.log` but not as a contact: a false detection adds no
+boundary point.  The object's own outputs at each detection (which links it
+touches and where) are logged beside, for scoring only; nothing the model
+is built from reads them.
+
+Attempts: the evidence of each attempt is kept apart (the object may be
+pushed between attempts).  An attempt's evidence runs from the end of the
+previous attempt's record (so it includes the unwind after it) to its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..grasp.sequence import Event
+
+__all__ = ["EvidenceRecorder", "chain_points"]
+
+
+def chain_points(q, lengths, base_pose) -> np.ndarray:
+    """Chain points (base, joints, tip) of a planar serial arm, for one or many configurations.
+
+    Parameters
+    ----------
+    q : array_like, shape (n,) or (m, n)
+        Joint angles, rad.
+    lengths : array_like, shape (n,)
+        Link lengths, m.
+    base_pose : (x, y, heading)
+        The base's pose, m and rad.
+
+    Returns
+    -------
+    ndarray, shape (n + 1, 2) or (m, n + 1, 2)
+
+    Examples
+    --------
+    >>> chain_points([np.pi / 2, -np.pi / 2], [1.0, 1.0], (0.0, 0.0, 0.0)).round(12).tolist()
+    [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0]]
+    """
+    q = np.asarray(q, dtype=float)
+    one = q.ndim == 1
+    q = np.atleast_2d(q)
+    ang = float(base_pose[2]) + np.cumsum(q, axis=1)
+    L = np.asarray(lengths, dtype=float)
+    steps = np.stack([L * np.cos(ang), L * np.sin(ang)], axis=-1)
+    pts = np.concatenate([np.zeros((len(q), 1, 2)), np.cumsum(steps, axis=1)], axis=1)
+    pts += np.array([float(base_pose[0]), float(base_pose[1])])
+    return pts[0] if one else pts
+
+
+class EvidenceRecorder:
+    """Observer that gathers the run's free space and contacts (see the module docstring).
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm (lengths, radii, dynamics for the localisation) and layouts.
+    trajectory : octocosim.run.recording.ChunkedTable
+        The trajectory recorder's table, whose joint-angle rows give the free space.
+    noise : float
+        Standard deviation of the external torque estimate, N.m (for the localisation's fit).
+    margin : float
+        Capsules shrink by this much before they count as free space, m.
+    max_chi2 : float
+        A localisation whose residual exceeds this (per joint) is not a contact.
+    min_snr : float
+        Torques whose largest is under this many times `noise` are too weak to localise.
+
+    Attributes
+    ----------
+    evidence : octocosim.grasp.evidence.Evidence
+    log : list of dict
+        One per detection: ``t``, ``position``, ``attempt`` (1-based), ``joint``, ``kept`` and,
+        when localised, ``link``, ``s``, ``s_std``, ``point``, ``force``, ``chi2``; the truth
+        beside: ``true_links`` (links in contact) and ``true_point`` (the object's force
+        application point on the localised link, if it touched).
+    """
+
+    acts_on_events_only = True
+
+    def __init__(self, scene, trajectory, noise: float = 1e-4, margin: float = 5e-4, max_chi2: float = 25.0,
+                 min_snr: float = 20.0):
+        from ..grasp.evidence import Evidence
+        from ..physics.arm import arm_parameter
+
+        self.scene = scene
+        self.table = trajectory
+        self.noise = float(noise)
+        self.max_chi2 = float(max_chi2)
+        self.min_snr = float(min_snr)
+        self.lengths = arm_parameter(scene.arm, "length")
+        self.radius = arm_parameter(scene.arm, "radius")
+        self.evidence = Evidence(margin=margin)
+        self.log: list[dict] = []
+        self._q_cols = [trajectory.index(f"q{i}") for i in range(1, scene.n + 1)]
+        self._row = 0
+        self._seen = 0
+        self._new_attempt = False
+        self._bases: list[tuple[float, tuple]] = [(-np.inf, tuple(scene.scenario.base_pose))]
+        self.attempt_of: list[tuple[int, int]] = []   # evidence attempt -> (position, attempt), 1-based
+
+    def set_base(self, t: float, base) -> None:
+        """The arm believes its base is at `base` from time `t` on.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        base : (x, y, heading)
+            The believed base pose.
+        """
+        self._bases.append((float(t), tuple(float(b) for b in base)))
+
+    def _base_at(self, t: float):
+        for t0, b in reversed(self._bases):
+            if t >= t0:
+                return b
+        return self._bases[0][1]
+
+    def _attempt(self) -> int:
+        if self._new_attempt:
+            self.evidence.begin_attempt()
+            self._new_attempt = False
+        return self.evidence.attempt
+
+    def _consume_rows(self) -> None:
+        rows = self.table.rows(self._row)
+        self._row += len(rows)
+        if not len(rows):
+            return
+        a = self._attempt()
+        t = rows[:, 0]
+        q = rows[:, self._q_cols]
+        # Rows are grouped by the base believed at their time.
+        starts = np.array([b[0] for b in self._bases])
+        which = np.searchsorted(starts, t, side="right") - 1
+        for k in np.unique(which):
+            sel = which == k
+            chains = chain_points(q[sel], self.lengths, self._bases[k][1])
+            for ti, c in zip(t[sel], chains):
+                self.evidence.add_configuration(c, self.radius, float(ti), attempt=a)
+
+    def _to_base(self, points, base) -> np.ndarray:
+        """Points of the arm's own frame (its first base pose) seen from the base `base`."""
+        own = tuple(self.scene.scenario.base_pose)
+        dh = base[2] - own[2]
+        c, s = np.cos(dh), np.sin(dh)
+        rel = np.asarray(points, float) - np.array(own[:2])
+        return np.column_stack([c * rel[:, 0] - s * rel[:, 1] + base[0], s * rel[:, 0] + c * rel[:, 1] + base[1]])
+
+    def _outside_free_space(self, attempt: int, base):
+        """``allowed(points)`` for the localisation: not deeper than 1 mm in this attempt's free space so far."""
+        import shapely
+
+        free = self.evidence.free_space(attempt)
+        if free.is_empty:
+            return None
+        shrunk = free.buffer(-1e-3)
+        if shrunk.is_empty:
+            return None
+        shapely.prepare(shrunk)
+
+        def allowed(points):
+            w = self._to_base(points, base)
+            return ~shapely.contains_xy(shrunk, w[:, 0], w[:, 1])
+        return allowed
+
+    def observe(self, p, loop) -> None:
+        """Add the period's detection, if any, and the recorded configurations at each event.
+
+        Parameters
+        ----------
+        p : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop, for its sequence and detector signal.
+        """
+        seq = loop.sequence
+        if len(seq.detections) > self._seen:
+            self._consume_rows()
+            for d in seq.detections[self._seen:]:
+                self._contact(d, p, loop)
+            self._seen = len(seq.detections)
+        if p.event in (Event.ATTEMPT_DONE, Event.POSITION_DONE):
+            self._consume_rows()
+            if p.event == Event.ATTEMPT_DONE:
+                self.attempt_of.append((seq.position + 1, seq.attempt + 1))
+                self._new_attempt = True
+
+    def _contact(self, d, p, loop) -> None:
+        from ..grasp.localisation import localise_contact
+
+        scene = self.scene
+        a = self._attempt()
+        base = self._base_at(p.t)
+        q = np.asarray(d.q, dtype=float)
+        chain = chain_points(q, self.lengths, base)
+        allowed = self._outside_free_space(a, base)
+        self.evidence.add_configuration(chain, self.radius, d.t, attempt=a, force=True)
+        entry = {"t": d.t, "position": d.position + 1, "attempt": d.attempt + 1, "joint": d.joint, "kept": False}
+        y = p.object_outputs
+        touching = np.flatnonzero(y[scene.object_layout.in_contact] > 0.5) + 1
+        entry["true_links"] = touching.tolist()
+        tau = getattr(loop.signal, "external_torque", lambda: None)()
+        if tau is None:
+            entry["reason"] = "no external torque estimate"
+            self.log.append(entry)
+            return
+        entry["tau_ext"] = np.asarray(tau, float).tolist()
+        if float(np.max(np.abs(tau))) < self.min_snr * self.noise:
+            entry["reason"] = "torques too weak to localise"
+            self.log.append(entry)
+            return
+        loc = localise_contact(scene.arm, q, np.asarray(tau, float), noise=self.noise, sweep=(d.joint, 1.0),
+                               allowed=allowed)
+        if loc is None:
+            entry["reason"] = "no torque over the noise"
+            self.log.append(entry)
+            return
+        k, side = loc.link, loc.side
+        point = self._to_base(loc.point[None, :], base)[0]
+        entry.update(link=k, s=loc.s, s_std=loc.s_std, point=point.tolist(), force=loc.force.tolist(),
+                     chi2=loc.residual, determined=loc.determined, side=side, on_cap=loc.on_cap)
+        if k in touching:
+            entry["true_point"] = scene.object_layout.points_of(y)[k - 1].tolist()
+        if loc.residual > self.max_chi2 * scene.n:
+            entry["reason"] = "torques do not fit one contact"
+        else:
+            unc = float(np.hypot(max(loc.s_std, 1e-3), 1e-3))
+            self.evidence.add_contact(point, k, d.t, unc, configuration=chain, attempt=a)
+            entry["kept"] = True
+        self.log.append(entry)
