@@ -34,6 +34,7 @@ controller:
 detection:
   method: momentum_observer
 sequence:
+  planner: fixed
   ramp_time: 0.3
   positions: 3
   position_angle: -0.7853981633974483
@@ -47,6 +48,7 @@ sequence:
   unwind: reverse
   unwind_speed: 0.3
 hull:
+  method: ich
   a_exp: 0.05
   points_per_link: 100
   configurations: contacts

@@ -13,9 +13,10 @@ base_pose: [0.0, 0.0, 0.0]
 object_pose: [0.1219, 0.1373, 2.8633]
 simulation: {mode: gauss-seidel, fmi_version: 2, step: 0.001}
 sequence:
+  planner: fixed
   positions: 2
   position_angle: 3.141592653589793
   attempts_per_position: 4
   back_amount: 0.1
   seed: 1
-hull: {a_exp: 0.05, points_per_link: 100}
+hull: {method: ich, a_exp: 0.05, points_per_link: 100}

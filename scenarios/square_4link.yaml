@@ -17,6 +17,7 @@ simulation:
   fmi_version: 2
   step: 0.001
 sequence:
+  planner: fixed
   positions: 2
   position_angle: 3.141592653589793
   attempts_per_position: 4
@@ -27,5 +28,6 @@ sequence:
 controller:
   tip_stiffness: 20.0
 hull:
+  method: ich
   a_exp: 0.05
   points_per_link: 100

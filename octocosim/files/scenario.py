@@ -17,7 +17,7 @@ from typing import Literal, Optional, Union
 
 from pydantic import (
     Field,
-    NonNegativeFloat,
+    NonNegativeFloat, NonNegativeInt,
     PositiveFloat,
     PositiveInt,
     PrivateAttr,
@@ -170,6 +170,16 @@ class SequenceConfig(_Strict):
     base_clearance: NonNegativeFloat = Field(0.04, description="least gap between the straight arm at a new base "
                                                                "position and the object's current model, m")
     base_position_error: Pose = Field((0.0, 0.0, 0.0), description="injected error of each repositioning (x, y, heading)")
+    planner: Literal["fixed", "planned"] = Field(
+        "planned", description="how each next base pose is chosen: the paper's rotation by position_angle about the "
+                               "estimate ('fixed'), or from the current model, aiming the predicted contacts at its "
+                               "least evidenced boundary ('planned'; needs the touch evidence)")
+    converge: NonNegativeFloat = Field(
+        0.01, le=1.0, description="planned: stop once a base position changes the model by less than this fraction "
+                                  "of its area (0: use the whole budget)")
+    replans: NonNegativeInt = Field(
+        3, le=20, description="planned: base positions whose first attempt touches nothing are re-planned, not "
+                              "counted against the budget, this many times at most")
     seed: int = Field(1, description="random seed of the initial configurations")
 
 
@@ -184,11 +194,11 @@ class HullConfig(_Strict):
     """
 
     method: Literal["ich", "evidence"] = Field(
-        "ich", description="object model: the paper's inverse convex hull of the arm's configurations ('ich'), "
+        "evidence", description="object model: the paper's inverse convex hull of the arm's configurations ('ich'), "
                            "or the shape through the localised contacts clear of the swept free space ('evidence')")
     extent: Union[NonNegativeFloat, Literal["auto"]] = Field(
         "auto", description="evidence model: how far beyond its contacts' hull the model may reach where no "
-                            "contact half-plane or swept free space bounds it, m (auto: twice the largest link radius)")
+                            "contact half-plane or swept free space bounds it, m (auto: the largest link radius)")
     convex: bool = Field(True, description="evidence model: the object is convex (each contact's tangent line "
                                            "bounds it)")
     torque_noise: Union[PositiveFloat, Literal["auto"]] = Field(

@@ -288,6 +288,10 @@ class OctograspSequence:
         Current attempt at that position, 0-based.
     event : Event or None
         What happened in the last period (set by :meth:`step`).
+    abandon_without_contact : bool
+        An attempt that detected no contact ends the base position (the run re-plans it).
+    abandoned : bool
+        The current base position ended so (set when it does).
     """
 
     n: int
@@ -301,6 +305,8 @@ class OctograspSequence:
     position: int = 0
     attempt: int = 0
     event: Optional[Event] = None
+    abandon_without_contact: bool = False
+    abandoned: bool = False
 
     def __post_init__(self):
         self.sweep_limit = np.asarray(self.sweep_limit, dtype=float)
@@ -339,6 +345,7 @@ class OctograspSequence:
         self._q_meas = np.array(q, dtype=float)
         self.position = position
         self.attempt = 0
+        self.abandoned = False
         self._base_contact = None
         self.q_ref = np.array(q, dtype=float)
         self._start_joint_move(Phase.STRAIGHTEN, t, np.zeros(self.n))
@@ -476,6 +483,12 @@ class OctograspSequence:
             else:
                 self._start_joint_move(Phase.UNWIND, t, np.zeros(self.n), self.config.unwind_speed)
         elif then.action == Action.NEXT_ATTEMPT:
+            if self.abandon_without_contact and not any(
+                    (d.position, d.attempt) == (self.position, self.attempt) for d in self.detections):
+                self.abandoned = True
+                self._move = _Move(Phase.DONE, t)
+                self.event = Event.POSITION_DONE
+                return
             self.attempt += 1
             if self.attempt >= self.config.attempts_per_position:
                 self._move = _Move(Phase.DONE, t)

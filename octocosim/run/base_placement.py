@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["rotate_pose_about", "next_base_pose", "arm_reach"]
+__all__ = ["rotate_pose_about", "next_base_pose", "planned_base_pose", "arm_reach"]
 
 
 def rotate_pose_about(pose, centre, angle: float) -> tuple[float, float, float]:
@@ -102,3 +102,31 @@ def arm_reach(arm) -> tuple[float, float]:
     from ..physics.arm import arm_parameter
 
     return float(np.sum(arm_parameter(arm, "length"))), float(np.max(arm_parameter(arm, "radius")))
+
+
+def planned_base_pose(scene, touch):
+    """Planned and actual base pose from the current touch model (:func:`octocosim.grasp.planner.plan_base_pose`).
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm (lengths, radii, sweep limits) and the scenario's sequence settings.
+    touch : octocosim.grasp.touch_model.TouchModel
+        The current model.
+
+    Returns
+    -------
+    tuple or None
+        ``(planned, actual, score)``, or None if nothing can be planned.
+    """
+    from ..grasp.planner import KinematicArm, plan_base_pose
+    from ..physics.arm import arm_parameter
+
+    cfg = scene.scenario.sequence
+    arm = KinematicArm(arm_parameter(scene.arm, "length"), arm_parameter(scene.arm, "radius"), scene.sweep_limits())
+    best = plan_base_pose(touch, arm, cfg.attempts_per_position, cfg.back_amount, cfg.base_clearance)
+    if best is None:
+        return None
+    plan = best.base
+    err = cfg.base_position_error
+    return plan, (plan[0] + err[0], plan[1] + err[1], plan[2] + err[2]), best.score

@@ -48,7 +48,13 @@ class RunResult:
     profile : dict
         With profiling on: seconds spent in each part of the compiled control periods.
     evidence : octocosim.run.evidence_recorder.EvidenceRecorder or None
-        The touch evidence gathered (``hull.method: evidence``).
+        The touch evidence gathered (``hull.method: evidence`` or ``sequence.planner: planned``).
+    plans : list of dict
+        Each planned base position: ``position`` (1-based), ``base_pose``, ``score``.
+    replanned_positions : list of int
+        Base positions (1-based) whose first attempt touched nothing and were re-planned.
+    converged : dict
+        If the run stopped early because the model stopped changing: ``position``, ``change``.
     """
 
     scenario: object
@@ -71,6 +77,9 @@ class RunResult:
     wall_time: float = 0.0
     profile: dict = field(default_factory=dict)
     evidence: Optional[object] = None
+    plans: list = field(default_factory=list)
+    replanned_positions: list = field(default_factory=list)
+    converged: dict = field(default_factory=dict)
 
     @property
     def models(self) -> list[dict]:

@@ -85,9 +85,7 @@ class ScenarioRun:
             sim = scene.simulation(tuple(sc.base_pose), self._initial_configuration(), sc.object_pose)
             loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, self._observers(result, ctrl, cal, signal),
                                compiled=sc.simulation.loop == "compiled", profile=self.profile)
-            for position in range(sc.sequence.positions):
-                self._start_position(result, loop, position)
-                loop.run_until_done(sc.simulation.max_time, "simulation.max_time")
+            self._explore(result, loop)
             result.status = "completed"
         except (TimeLimit, OctocosimError) as e:
             result.status = "failed"
@@ -118,7 +116,7 @@ class ScenarioRun:
         truth = GroundTruthRecorder(scene, scene.loaded_torque(ctrl.gains, cal.thresholds))
         trajectory = TrajectoryRecorder(scene, signal.column, sc.simulation.record_every)
         self._evidence = (EvidenceRecorder(scene, trajectory.table, noise=self._torque_noise(cal))
-                          if sc.hull.method != "ich" else None)
+                          if scene.gathers_evidence else None)
         result.evidence = self._evidence
         self._attempts = AttemptRecorder(scene, result.true_initial, self._evidence)
         result.attempts, result.reconstructions = self._attempts.attempts, self._attempts.reconstructions
@@ -128,6 +126,31 @@ class ScenarioRun:
                     if self.progress else [])
         gather = [self._evidence] if self._evidence is not None else []
         return [*gather, self._attempts, *progress, truth, trajectory]
+
+    def _explore(self, result: RunResult, loop: ControlLoop) -> None:
+        """Every base position of the budget, planned or on the paper's schedule."""
+        sc = self.scenario
+        planned = sc.sequence.planner == "planned"
+        loop.sequence.abandon_without_contact = planned
+        counted = replanned = position = 0
+        while counted < sc.sequence.positions:
+            before = self._attempts.latest_model()
+            self._start_position(result, loop, position)
+            loop.run_until_done(sc.simulation.max_time, "simulation.max_time")
+            position += 1
+            if loop.sequence.abandoned and replanned < sc.sequence.replans:
+                replanned += 1
+                self._say(f"position {position}: no contact; re-planning")
+                result.replanned_positions.append(position)
+                continue
+            counted += 1
+            after = self._attempts.latest_model()
+            if planned and sc.sequence.converge > 0 and before is not None and after is not None and after.area > 0:
+                change = float(before.symmetric_difference(after).area / after.area)
+                if change < sc.sequence.converge:
+                    result.converged = {"position": position, "change": change}
+                    self._say(f"position {position} changed the model by {100 * change:.2f} %: converged")
+                    break
 
     def _torque_noise(self, cal) -> float:
         """``hull.torque_noise``: as given, or the observer's calibrated free-motion error (at least 1e-4 N.m)."""
@@ -139,16 +162,23 @@ class ScenarioRun:
 
     def _start_position(self, result: RunResult, loop: ControlLoop, position: int) -> None:
         """Place the base for `position` (0-based), reset the arm there, and begin the sequence."""
-        from .base_placement import arm_reach, next_base_pose
+        from .base_placement import arm_reach, next_base_pose, planned_base_pose
 
         sc, sim = self.scenario, loop.sim
         if position == 0:
             base = true_base = tuple(sc.base_pose)
         else:
-            model = self._attempts.latest_model()
-            estimate = (model.centroid.x, model.centroid.y) if model is not None else tuple(sc.object_pose[:2])
-            base, true_base = next_base_pose(sc.sequence, sc.base_pose, position, model, estimate,
-                                             *arm_reach(self.scene.arm))
+            plan = None
+            if sc.sequence.planner == "planned" and self._attempts.touch_models:
+                plan = planned_base_pose(self.scene, self._attempts.touch_models[-1])
+                if plan is not None:
+                    result.plans.append({"position": position + 1, "base_pose": list(plan[0]), "score": plan[2]})
+                    base, true_base = plan[0], plan[1]
+            if plan is None:
+                model = self._attempts.latest_model()
+                estimate = (model.centroid.x, model.centroid.y) if model is not None else tuple(sc.object_pose[:2])
+                base, true_base = next_base_pose(sc.sequence, sc.base_pose, position, model, estimate,
+                                                 *arm_reach(self.scene.arm))
             sim.reset_arm(self.scene.arm_start(true_base, self._initial_configuration()))
             loop.controller.reset()
         result.position_start_times.append(sim.t)

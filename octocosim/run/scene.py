@@ -170,7 +170,7 @@ class Scene:
                                 c.damping_inertia)
         d = self.scenario.detection
         signal = detector_signal(d.method, self.arm, gains, self.h, c.feed_forward, d.observer_gain,
-                                 localise=self.scenario.hull.method != "ich")
+                                 localise=self.gathers_evidence)
         return JointImpedanceController(self.arm, gains, self.h, feed_forward=c.feed_forward), signal
 
     def move_time(self, q_from, q_to) -> float:
@@ -222,10 +222,16 @@ class Scene:
         return OctograspSequence(self.n, cfg, detector, self.sweep_limits() if sweep_limits is None else sweep_limits,
                                  self.move_time, self.sweep_speeds())
 
+    @property
+    def gathers_evidence(self) -> bool:
+        """Whether a run gathers touch evidence: for the evidence model or the planner."""
+        sc = self.scenario
+        return sc.hull.method == "evidence" or sc.sequence.planner == "planned"
+
     def hull_extent(self) -> float:
-        """``hull.extent``, m: as given, or twice the links' largest capsule radius."""
+        """``hull.extent``, m: as given, or the links' largest capsule radius."""
         ext = self.scenario.hull.extent
-        return 2.0 * float(np.max(self.radius)) if ext == "auto" else float(ext)
+        return float(np.max(self.radius)) if ext == "auto" else float(ext)
 
     def loaded_torque(self, gains, thresholds) -> np.ndarray:
         """The contact torque about each joint that the detector should see: its threshold in N.m.
