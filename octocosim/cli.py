@@ -144,12 +144,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output", default=None, help="write to this file instead of stdout")
     s.set_defaults(func=_cmd_schema)
 
-    s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside)")
-    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "all"])
+    s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside) and the "
+                                     "placement study")
+    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "placements", "all"])
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.add_argument("--scenario", default=None, help="bench run: the scenario file (default square_4link)")
     s.add_argument("--modes", default=None, type=lambda v: v.split(","), metavar="MODE[,MODE]",
                    help="bench run: simulation modes to time (default gauss-seidel,jacobi,direct)")
+    s.add_argument("--count", type=int, default=None, help="bench placements: placements per arm and object")
+    s.add_argument("--seed", type=int, default=None, help="bench placements: random seed of the placements")
+    s.add_argument("--workers", type=int, default=None, help="bench placements: Dask workers (1: none)")
+    s.add_argument("--arms", default=None, type=lambda v: v.split(","), metavar="N[,N]",
+                   help="bench placements: arms by link count (default 4,30)")
+    s.add_argument("--objects", default=None, type=lambda v: v.split(","), metavar="NAME[,NAME]",
+                   help="bench placements: objects (default cuboid,square,triangle,pentagon,circle)")
+    s.add_argument("-o", "--output", default=None, help="bench placements: results directory")
     s.set_defaults(func=_cmd_bench)
     return p
 

@@ -18,6 +18,7 @@ simulation:
   step: 0.001
 sequence:
   planner: fixed
+  ramp_time: 0.05
   positions: 2
   position_angle: 3.141592653589793
   attempts_per_position: 4

@@ -16,6 +16,7 @@ object_pose: [0.1478, 0.1235, 2.4444]
 simulation: {mode: gauss-seidel, fmi_version: 2, step: 0.001}
 sequence:
   planner: fixed
+  ramp_time: 0.05
   positions: 2
   position_angle: 3.141592653589793
   attempts_per_position: 4

@@ -2,10 +2,11 @@
 
 Each benchmark is a module of this package with a ``run(quick: bool) ->
 int`` function: ``arm`` (:mod:`.rnea_timing`), ``hull``
-(:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`) and ``run``
-(:mod:`.run_timing`).  Benchmarks print timings as ratios
-against a baseline measured in the same run, because the machines they run
-on are shared and noisy.
+(:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`), ``run``
+(:mod:`.run_timing`) and ``mujoco`` (:mod:`.mujoco_scene`) print timings as
+ratios against a baseline measured in the same run, because the machines
+they run on are shared and noisy; ``placements`` (:mod:`.placements`) is an
+accuracy study over random object placements.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import importlib
 __all__ = ["bench_cli", "BENCHMARKS"]
 
 BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing",
-              "mujoco": "mujoco_scene"}
+              "mujoco": "mujoco_scene", "placements": "placements"}
 
 
 def bench_cli(args) -> int:
@@ -27,12 +28,15 @@ def bench_cli(args) -> int:
         ``octocosim bench``'s arguments: ``name`` (a key of :data:`BENCHMARKS`, or ``'all'``) and
         ``quick``; for ``run`` also ``scenario`` and ``modes`` (each may be absent or None).
     """
-    names = list(BENCHMARKS) if args.name == "all" else [args.name]
+    # 'all' is the timings; the placement study takes hours and is asked for by name
+    names = [b for b in BENCHMARKS if b != "placements"] if args.name == "all" else [args.name]
     status = 0
     for name in names:
         mod = importlib.import_module(f"{__name__}.{BENCHMARKS[name]}")
         print(f"== benchmark: {name} ==", flush=True)
         extra = ({"scenario": getattr(args, "scenario", None), "modes": getattr(args, "modes", None)}
                  if name == "run" else {})
+        if name == "placements":
+            extra = {k: getattr(args, k, None) for k in ("count", "seed", "workers", "arms", "objects", "output")}
         status |= int(mod.run(quick=args.quick, **extra) or 0)
     return status

@@ -291,7 +291,7 @@ def run_mujoco(arm, object_spec, object_pose, seconds: float, dt: float = 1e-3, 
                             c.damping_inertia)
     ctrl = JointImpedanceController(arm, gains, dt, feed_forward=c.feed_forward)
     speed = np.full(n, s.joint_speed)
-    if s.tip_speed is not None:
+    if s.tip_speed != "none":
         speed = np.minimum(speed, s.tip_speed / joint_levers(arm))
     limits = arm_parameter(arm, "q_max") - 0.05
     if s.sweep_limit is not None:
@@ -385,9 +385,11 @@ def run_case(n: int, seconds: float, dt: float = 1e-3, **options) -> MujocoRun:
     from ..files.object_file import load_object
     from ..files.scenario import load_scenario
     from ..physics.arm import load_arm
+    from ..run.defaults import resolve_defaults
 
     sc = load_scenario(CASES[n])
     arm = load_arm(sc.resolve("arm"), base_pose=tuple(sc.base_pose))
+    sc, _ = resolve_defaults(sc, arm)
     obj = load_object(sc.resolve("object"))
     rng = np.random.default_rng(sc.sequence.seed)
     q0 = -sc.sequence.initial_amplitude * rng.random(arm.n)

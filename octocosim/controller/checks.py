@@ -117,6 +117,16 @@ def _write_rows(out: Path, rows: list[CheckRow]) -> None:
                [[r.name, r.unit, r.target, r.measured, r.model, r.error, r.tolerance, r.passed] for r in rows])
 
 
+def _resolved(c, arm) -> tuple[float, str]:
+    """The controller's tip stiffness and damping inertia, ``auto`` derived as a run derives them."""
+    from .impedance import derived_tip_stiffness
+
+    long_chain = arm.n > 6   # run.defaults.LONG_CHAIN
+    k = derived_tip_stiffness(arm) if c.tip_stiffness == "auto" else float(c.tip_stiffness)
+    inertia = ("free" if long_chain else "held") if c.damping_inertia == "auto" else c.damping_inertia
+    return k, inertia
+
+
 def check_impedance(arm, controller=None, out_dir=None, h: float = 0.001, stiffnesses=None, levels: int = 9,
                     span: float = 0.01, fmi_version: int = 2) -> list[CheckRow]:
     """Target-impedance checks (paper Figure 11) of `arm` under `controller` (a ControllerConfig).
@@ -154,10 +164,11 @@ def check_impedance(arm, controller=None, out_dir=None, h: float = 0.001, stiffn
     from .tip_stiffness import fit_second_order, impedance_step, static_stiffness
 
     c = controller or ControllerConfig()
-    stiffnesses = [c.tip_stiffness] if stiffnesses is None else list(stiffnesses)
+    k_tip, inertia = _resolved(c, arm)
+    stiffnesses = [k_tip] if stiffnesses is None else list(stiffnesses)
 
     def gains_for(k):
-        return impedance_gains(arm, k, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd)
+        return impedance_gains(arm, k, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd, inertia)
 
     rows, curves = [], []
     for k in stiffnesses:
@@ -165,7 +176,7 @@ def check_impedance(arm, controller=None, out_dir=None, h: float = 0.001, stiffn
         curves.append((k, r))
         rows.append(CheckRow(f"static tip stiffness ({k:g} N/m)", r.target, r.fitted, r.target, 0.05, "N/m"))
         rows.append(CheckRow(f"force hysteresis, rising - falling ({k:g} N/m)", 0.0, 2 * r.hysteresis, unit="N"))
-    g = gains_for(c.tip_stiffness)
+    g = gains_for(k_tip)
     lever = float(np.sum(arm.spec.link_array("length")[-1:]))
     m, b, kt = impedance_parameters(g, arm.n - 1, lever)
     rows.append(CheckRow("admittance DC gain vs 1/K", 1.0 / kt, float(control.dcgain(target_admittance(m, b, kt))),
@@ -253,7 +264,8 @@ def check_torque(arm, controller=None, out_dir=None, h: float = 0.001, joint: in
     from .torque_chirp import deliverable_amplitude, normalised_to_hz, torque_chirp
 
     c = controller or ControllerConfig()
-    g = impedance_gains(arm, c.tip_stiffness, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd)
+    k_tip, inertia = _resolved(c, arm)
+    g = impedance_gains(arm, k_tip, c.damping_ratio, c.torque_kp, c.torque_ki, c.torque_kd, inertia)
     f_wide = normalised_to_hz(0.05, 1.0 / h)
     sweeps = [("paper", 1.0, normalised_to_hz(0.05, PAPER_SAMPLE_RATE), duration),
               ("control-rate", min(1.0, deliverable_amplitude(arm, g, joint, f_wide, h)), f_wide, wide_duration)]

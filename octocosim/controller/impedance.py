@@ -27,7 +27,7 @@ import numpy as np
 
 from ..physics.arm import arm_parameter
 
-__all__ = [
+__all__ = ["derived_tip_stiffness", 
     "tip_to_joint_stiffness",
     "joint_to_tip_stiffness",
     "joint_levers",
@@ -180,6 +180,34 @@ def impedance_gains(arm, tip_stiffness: float = 20.0, damping_ratio: float = 1.0
     B = 2.0 * damping_ratio * np.sqrt(K * inertia)
     return ImpedanceGains(np.asarray(K, float), B, inertia, float(torque_kp), float(torque_ki),
                           float(torque_kd), arm_parameter(arm, "torque_limit"))
+
+
+def derived_tip_stiffness(arm, natural_frequency: float = 12.0) -> float:
+    """The tip stiffness that puts the straight arm's base joint at `natural_frequency`, N/m.
+
+    With ``K_1 = n k_tip R**2`` (``R`` the straight arm's length) and ``I_1``
+    the inertia the base joint moves with every other joint held,
+    ``w_1 = sqrt(K_1 / I_1)``, so ``k_tip = w_1**2 I_1 / (n R**2)``.  The
+    paper's 4-link arm at 20 N/m and the 30-link arm at 2 N/m both sit at
+    11-12.5 rad/s: 12 rad/s keeps the joints compliant and the discrete
+    loop at 1 ms far from its limits.
+
+    Parameters
+    ----------
+    arm : octocosim.Arm
+        The arm.
+    natural_frequency : float
+        The base joint's natural frequency, rad/s.
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> round(derived_tip_stiffness(example_arm(4)), 1)
+    20.1
+    """
+    inertia = float(arm.mass_matrix(np.zeros(arm.n))[0, 0])
+    reach = float(np.sum(arm_parameter(arm, "length")))
+    return natural_frequency ** 2 * inertia / (arm.n * reach ** 2)
 
 
 def controller_function(arm):

@@ -17,11 +17,13 @@ from typing import Literal, Optional, Union
 
 from pydantic import (
     Field,
-    NonNegativeFloat, NonNegativeInt,
+    NonNegativeFloat,
+    NonNegativeInt,
     PositiveFloat,
     PositiveInt,
     PrivateAttr,
     ValidationInfo,
+    confloat,
     field_validator,
     model_validator,
 )
@@ -77,7 +79,9 @@ class SimulationConfig(_Strict):
         ("arm", "object"), description="Gauss-Seidel order of the two FMUs")
     fmi_version: Literal[2, 3] = Field(2, description="FMI version of the FMUs built")
     step: PositiveFloat = Field(0.001, le=0.01, description="communication and control step, s")
-    max_time: PositiveFloat = Field(600.0, description="simulated time after which the run is stopped, s")
+    max_time: Union[PositiveFloat, Literal["auto"]] = Field(
+        "auto", description="simulated time after which the run is stopped, s (auto: 300 s plus 10 s per joint "
+                            "sweep of the budget, positions x attempts x links)")
     record_every: PositiveInt = Field(10, description="trajectory.csv keeps every this many steps")
     me_rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="model-exchange mode: solver relative tolerance")
     loop: Literal["compiled", "python"] = Field(
@@ -105,9 +109,10 @@ class DetectionConfig(_Strict):
     largest error seen in a free-motion calibration sweep, plus ``floor``.
     """
 
-    method: Literal["reference_model", "momentum_observer"] = Field(
-        "reference_model", description="what the errors compare: angles against a free model (rad) or "
-                                       "estimated external joint torques (N.m)")
+    method: Literal["reference_model", "momentum_observer", "auto"] = Field(
+        "auto", description="what the errors compare: angles against a free model (rad) or estimated external "
+                            "joint torques (N.m) (auto: the model reference up to 6 links, the observer beyond, "
+                            "where a free-running copy of a long chain drifts)")
     threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad or N.m (see method), or 'auto'")
     margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
     floor: NonNegativeFloat = Field(0.0001, description="added to the auto threshold, rad or N.m (see method)")
@@ -119,20 +124,24 @@ class DetectionConfig(_Strict):
 
     @property
     def unit(self) -> str:
+        """The errors' and thresholds' unit (once ``method`` is resolved)."""
         return "rad" if self.method == "reference_model" else "N.m"
 
 
 class ControllerConfig(_Strict):
     """Feed-forward RNE, joint-based impedance and torque PID (paper Sections 2, 5)."""
 
-    tip_stiffness: PositiveFloat = Field(20.0, description="equivalent stiffness at the arm tip, N/m")
+    tip_stiffness: Union[PositiveFloat, Literal["auto"]] = Field(
+        "auto", description="equivalent stiffness at the arm tip, N/m (auto: the base joint of the straight arm "
+                            "at a natural frequency of 12 rad/s)")
     damping_ratio: PositiveFloat = Field(1.0, description="impedance damping ratio")
     torque_kp: NonNegativeFloat = Field(10.0, description="torque PID proportional gain, 1")
     torque_ki: NonNegativeFloat = Field(1000.0, description="torque PID integral gain, 1/s")
     torque_kd: NonNegativeFloat = Field(0.0, description="torque PID derivative gain, s")
     feed_forward: bool = Field(True, description="add the RNE computed torque of the reference")
-    damping_inertia: Literal["held", "free"] = Field(
-        "held", description="inertia the damping is sized for: others held (diagonal of M) or free (1/(M^-1)_jj)")
+    damping_inertia: Literal["held", "free", "auto"] = Field(
+        "auto", description="inertia the damping is sized for: others held (diagonal of M) or free (1/(M^-1)_jj) "
+                            "(auto: held up to 6 links, free beyond)")
 
 
 class SequenceConfig(_Strict):
@@ -143,29 +152,34 @@ class SequenceConfig(_Strict):
     attempts_per_position: PositiveInt = Field(4, le=20)
     back_amount: NonNegativeFloat = Field(0.1, description="base-joint restriction per attempt, rad")
     joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
-    tip_speed: Optional[PositiveFloat] = Field(
-        None, description="largest speed of the straight arm's tip in a sweep, m/s: slows the proximal joints, "
-                          "whose sweeps swing the whole arm into the object (default: joint_speed for every joint)")
-    ramp_time: PositiveFloat = Field(0.05, description="time to reach joint_speed, s")
+    tip_speed: Union[PositiveFloat, Literal["auto", "none"]] = Field(
+        "auto", description="largest speed of the straight arm's tip in a sweep, m/s: slows the proximal joints, "
+                            "whose sweeps swing the whole arm into the object ('none': joint_speed for every "
+                            "joint; auto: half a link radius per base-joint time constant, r w_1 / 2)")
+    ramp_time: Union[PositiveFloat, Literal["auto"]] = Field(
+        "auto", description="time to reach joint_speed, s (auto: three base-joint time constants, 3 / w_1)")
     settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
     approach_ratio: Optional[float] = Field(
         None, gt=0.0, le=1.0, description="after a contact stop and its settle, the joint sweeps again at this "
                                           "fraction of its sweep speed to touch the object gently (default: no "
                                           "second approach)")
-    hold_preload: float = Field(
-        1.0, ge=0.0, le=1.0, description="after a contact stop and its settle, the held joints are re-referenced "
-                                         "keeping this fraction of their spring deflection: 1 keeps the "
-                                         "references (the paper's stop), 0 holds them where they settled")
-    unwind: Literal["together", "reverse"] = Field(
-        "together", description="after an attempt, all joints straighten at once ('together') or one at a "
-                                "time from the tip back ('reverse', retracing the sweeps so a wrapped arm does "
-                                "not drag the object)")
+    hold_preload: Union[confloat(ge=0.0, le=1.0), Literal["auto"]] = Field(
+        "auto", description="after a contact stop and its settle, the held joints are re-referenced keeping "
+                            "this fraction of their spring deflection: 1 keeps the references (the paper's stop), "
+                            "0 holds them where they settled (auto: 1 up to 6 links; 0.3 beyond, where the "
+                            "springs of a long held chain go on pushing the object)")
+    unwind: Literal["together", "reverse", "auto"] = Field(
+        "auto", description="after an attempt, all joints straighten at once ('together') or one at a "
+                            "time from the tip back ('reverse', retracing the sweeps so a wrapped arm does "
+                            "not drag the object) (auto: together up to 6 links, reverse beyond)")
     unwind_speed: Optional[PositiveFloat] = Field(None, le=3.0, description="peak speed of the unwind "
                                                                           "moves, rad/s (default joint_speed)")
     torque_budget: float = Field(0.5, gt=0.0, le=1.0,
                                  description="fraction of each motor's torque limit a straighten or unwind move "
                                              "may ask for (its duration is stretched to fit)")
-    initial_amplitude: NonNegativeFloat = Field(0.3, le=1.5, description="random initial joint angles in [-a, 0], rad")
+    initial_amplitude: Union[confloat(ge=0.0, le=1.5), Literal["auto"]] = Field(
+        "auto", description="random initial joint angles in [-a, 0], rad (auto: 0.3, at most 3 rad over the "
+                            "whole chain: min(0.3, 3 / n))")
     sweep_limit: Optional[float] = Field(None, description="largest angle a joint sweeps to, rad (default: q_max)")
     base_clearance: NonNegativeFloat = Field(0.04, description="least gap between the straight arm at a new base "
                                                                "position and the object's current model, m")

@@ -57,7 +57,8 @@ class Localisation:
         Weighted sum of squared torque residuals (chi-square, ~ n if the
         model fits and `noise` is right).
     s_std : float
-        Standard deviation of the point along the link (m) from the linearised fit.
+        Uncertainty of the point (m): how far from it over the link's surface the fit's
+        chi-square stays within 4 of its least (two standard deviations).
     determined : bool
         False if `s` came from the prior (a contact on link 1).
     side : float
@@ -219,8 +220,9 @@ def _fit_link(pts, lengths, radii, k, tau, sigma, friction, friction_sd, s_prior
     if not len(c2) or not np.isfinite(np.min(c2)):
         fine, c2, (fn, ft) = coarse, chi2, fit(coarse, j0)[1:]
     i = int(np.argmin(c2))
-    # spread: how far along the surface the fit stays within one unit of chi-square
-    within = chi2 <= c2[i] + 1.0
+    # spread: how far over the link's surface the fit stays within four units of chi-square
+    # (two standard deviations; a second minimum, e.g. on the tip's cap, widens it)
+    within = chi2 <= c2[i] + 4.0
     spread = float(np.max(np.hypot(*(coarse.p[within] - fine.p[i]).T), initial=0.0))
     f = fn[i] * fine.inward[i] + ft[i] * np.array([-fine.inward[i, 1], fine.inward[i, 0]])
     on_cap = bool(fine.side[i] == 0)

@@ -280,7 +280,8 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
     back_amount : float
         Base-joint restriction per attempt, rad.
     clearance : float
-        Gap between the straight arm's capsules and the model, m.
+        Gap between the straight arm's capsules and where the object may be (the model's
+        :attr:`~octocosim.grasp.touch_model.TouchModel.upper`), m.
     headings : int
         Arm directions tried.
     along : sequence of float
@@ -304,7 +305,8 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
     field = DistanceField(model, margin=2 * r_max + 0.01, resolution=resolution or r_min / 5)
     weight = np.minimum(touch.boundary_gap, gap_cap)
     best = None
-    for base in _candidate_bases(model, arm.reach, r_max, clearance, headings, along):
+    keep_clear = touch.upper if touch.upper is not None and not touch.upper.is_empty else model
+    for base in _candidate_bases(keep_clear, arm.reach, r_max, clearance, headings, along):
         touched = np.zeros(len(touch.boundary), bool)
         base_contact, n_stops = None, 0
         for k in range(attempts):

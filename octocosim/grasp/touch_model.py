@@ -73,6 +73,9 @@ class TouchModel:
     boundary_gap : ndarray, shape (m,)
         Distance from each boundary point to the nearest kept contact, m: how far the model's
         boundary there is from direct evidence that the object is there.
+    upper : shapely geometry
+        Where the object may still be: as the model, but reaching ``plausible`` beyond the
+        contacts' hull instead of ``extent`` (for keeping the arm clear of it).
     """
 
     polygon: object
@@ -85,6 +88,7 @@ class TouchModel:
     free_space: object
     boundary: np.ndarray
     boundary_gap: np.ndarray
+    upper: object = None
 
     @property
     def area(self) -> float:
@@ -149,7 +153,8 @@ def _conflicts(P, N, U, keep, tolerance):
 
 
 def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, convex: bool = True,
-                tolerance: float = 2e-3, free_tolerance: float = 1e-3, spacing: float = 2e-3) -> TouchModel:
+                tolerance: float = 2e-3, free_tolerance: float = 1e-3, spacing: float = 2e-3,
+                point_uncertainty: float = np.inf, plausible: float | None = None) -> TouchModel:
     """The object's model from the evidence (see the module docstring for the formulation).
 
     Parameters
@@ -172,6 +177,12 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
         How much deeper than its uncertainty a contact may lie in the free space, m.
     spacing : float
         Spacing of the returned boundary points, m.
+    point_uncertainty : float
+        Contacts less certain than this (m) give only their half-plane, not a point of the
+        hull: where along a link a contact was can be poorly known when its side is not.
+    plausible : float, optional
+        How far beyond the contacts' hull :attr:`TouchModel.upper` reaches, m (default four
+        times `extent`, at least 5 cm).
 
     Returns
     -------
@@ -218,25 +229,32 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
             keep[i] = False
             dropped.append((int(index[i]), "its half-plane cuts off other contacts"))
     Pk, Nk, Uk = P[keep], N[keep], U[keep]
-    if len(Pk) == 0:
+    sure = Uk <= point_uncertainty
+    if not sure.any():
         return TouchModel(empty, Pk, Nk, Uk, A[keep], dropped, empty, free, np.zeros((0, 2)), np.zeros(0))
-    hull = shapely.convex_hull(shapely.multipoints(Pk))
-    if hull.geom_type != "Polygon" or hull.area <= np.pi * float(np.mean(Uk)) ** 2:
-        hull = shapely.convex_hull(shapely.union_all(shapely.buffer(shapely.points(Pk), Uk)))
-    region = hull.buffer(extent, quad_segs=8) if extent > 0 else hull
-    if convex:
-        size = float(np.max(np.ptp(Pk, axis=0))) + 2 * extent + 1.0
-        for p, n in zip(Pk[np.all(np.isfinite(Nk), 1)], Nk[np.all(np.isfinite(Nk), 1)]):
-            region = region.intersection(halfplane(p, n, size))
-    model = region if free.is_empty else region.difference(free)
+    Ps, Us = Pk[sure], Uk[sure]
+    hull = shapely.convex_hull(shapely.multipoints(Ps))
+    if hull.geom_type != "Polygon" or hull.area <= np.pi * float(np.mean(Us)) ** 2:
+        hull = shapely.convex_hull(shapely.union_all(shapely.buffer(shapely.points(Ps), Us)))
+    far = max(4.0 * extent, 0.05) if plausible is None else float(plausible)
+    pts = shapely.points(Ps)
+
+    def bounded(reach):
+        region = hull.buffer(reach, quad_segs=8) if reach > 0 else hull
+        if convex:
+            size = float(np.max(np.ptp(Pk, axis=0))) + 2 * reach + 1.0
+            for p, n in zip(Pk[np.all(np.isfinite(Nk), 1)], Nk[np.all(np.isfinite(Nk), 1)]):
+                region = region.intersection(halfplane(p, n, size))
+        out = region if free.is_empty else region.difference(free)
+        # keep the pieces that hold a contact: a connected object lies in them
+        parts = [g for g in getattr(out, "geoms", [out]) if g.geom_type == "Polygon" and g.area > 1e-12]
+        held = [g for g in parts if np.any(shapely.distance(g, pts) <= Us + free_tolerance)]
+        return shapely.union_all(held) if held else empty
+
+    model = bounded(extent)
     lower = hull if free.is_empty else hull.difference(free)
-    # keep the pieces that hold a contact: a connected object lies in them
-    parts = [g for g in getattr(model, "geoms", [model]) if g.geom_type == "Polygon" and g.area > 1e-12]
-    pts = shapely.points(Pk)
-    held = [g for g in parts if np.any(shapely.distance(g, pts) <= Uk + free_tolerance)]
-    model = shapely.union_all(held) if held else empty
-    boundary, gap = _boundary_gap(model, Pk, spacing)
-    return TouchModel(model, Pk, Nk, Uk, A[keep], dropped, lower, free, boundary, gap)
+    boundary, gap = _boundary_gap(model, Ps, spacing)
+    return TouchModel(model, Pk, Nk, Uk, A[keep], dropped, lower, free, boundary, gap, bounded(far))
 
 
 def _boundary_gap(model, contacts, spacing):

@@ -48,6 +48,7 @@ def write_results(result, out: Path) -> dict:
     truth = result.truth
     scores = detection_scores(result.sweeps, truth if truth is not None else np.zeros((0, 3 + n)))
     _write_contacts(out / "contacts.csv", result, truth)
+    verdicts = [v["verdict"] for v in scores["sweeps"]]
     judged = iter(scores.pop("sweeps"))
     write_csv_atomic(out / "sweeps.csv", ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end",
                                           "first_true_touch", "first_loaded", "verdict", "approach"],
@@ -72,7 +73,9 @@ def write_results(result, out: Path) -> dict:
         feats.append({"type": "Feature", "properties": {"name": "true object, initial pose"},
                       "geometry": mapping(result.true_initial)})
         write_json_atomic(out / "reconstruction.geojson", {"type": "FeatureCollection", "features": feats})
-    summary = summary_of(result, scores)
+    if result.evidence is not None:
+        _write_evidence(out / "evidence.geojson", result)
+    summary = summary_of(result, scores, _false_kept(result, verdicts))
     write_json_atomic(out / "summary.json", summary)
     try:
         from .figures import make_figures
@@ -98,6 +101,57 @@ def _write_contacts(path: Path, result, truth) -> None:
                      " ".join(str(i + 1) for i in np.flatnonzero(flags)), *d.q])
     write_csv_atomic(path, ["t", "position", "attempt", "joint", "level", "true_contact_distal",
                             "true_contact_links"] + [f"q{i + 1}" for i in range(n)], rows)
+
+
+def _write_evidence(path: Path, result) -> None:
+    """evidence.geojson: the swept free space of each attempt and every localised contact (kept or not)."""
+    from shapely.geometry import Point, mapping
+
+    rec = result.evidence
+    ev = rec.evidence
+    feats = []
+    for a in ev.attempts:
+        free = ev.free_space(a)
+        if not free.is_empty:
+            pa = rec.attempt_of[a] if a < len(rec.attempt_of) else (None, None)
+            feats.append({"type": "Feature", "properties": {"kind": "free space", "evidence_attempt": a,
+                                                            "position": pa[0], "attempt": pa[1]},
+                          "geometry": mapping(free)})
+    for e in rec.log:
+        if "point" in e:
+            props = {"kind": "contact", **{k: e[k] for k in ("t", "position", "attempt", "joint", "link", "s",
+                                                             "s_std", "kept", "chi2") if k in e},
+                     "reason": e.get("reason", ""), "true_links": e["true_links"],
+                     "localisation_error_m": (float(np.hypot(*(np.subtract(e["point"], e["true_point"]))))
+                                              if "true_point" in e else None)}
+            feats.append({"type": "Feature", "properties": props, "geometry": mapping(Point(e["point"]))})
+    write_json_atomic(path, _nan_to_none({"type": "FeatureCollection", "features": feats}))
+
+
+def _false_kept(result, verdicts) -> int | None:
+    """How many contacts the model kept came from detections the ground truth judges false."""
+    if result.evidence is None:
+        return None
+    false_sweeps = {(s.position + 1, s.attempt + 1, s.joint) for s, v in zip(
+        [s for s in result.sweeps if s.ended_by != "running"], verdicts) if v == "false positive"}
+    return sum(1 for e in result.evidence.log if e["kept"] and (e["position"], e["attempt"], e["joint"]) in false_sweeps)
+
+
+def _evidence_summary(result, false_kept) -> dict | None:
+    rec = result.evidence
+    if rec is None:
+        return None
+    log = rec.log
+    errs = [float(np.hypot(*np.subtract(e["point"], e["true_point"]))) for e in log if "true_point" in e]
+    models = getattr(result, "touch_models", None) or []
+    last = models[-1] if models else None
+    return {"detections": len(log), "localised": sum(1 for e in log if "point" in e),
+            "kept": sum(1 for e in log if e["kept"]),
+            "dropped_by_model": len(last.dropped) if last is not None else 0,
+            "false_contacts_kept": false_kept,
+            "localisation_error_m": {"checked": len(errs), "median": float(np.median(errs)) if errs else None,
+                                     "max": float(np.max(errs)) if errs else None},
+            "free_space_area_m2": float(rec.evidence.free_space().area)}
 
 
 def _displacements(result) -> tuple[float, float]:
@@ -130,7 +184,7 @@ def _peak_memory_mb():
     return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
 
 
-def summary_of(result, scores: dict) -> dict:
+def summary_of(result, scores: dict, false_kept: int | None = None) -> dict:
     """The ``summary.json`` of `result`, given its detection `scores` (without the per-sweep list).
 
     Parameters
@@ -139,7 +193,11 @@ def summary_of(result, scores: dict) -> dict:
         The run.
     scores : dict
         :func:`~octocosim.grasp.metrics.detection_scores` of the run, less its per-sweep list.
+    false_kept : int, optional
+        Contacts the model kept from detections judged false.
     """
+    from ..grasp.metrics import intersection_over_union
+
     sc = result.scenario
     recs = result.models
     cal = result.calibration
@@ -154,6 +212,17 @@ def summary_of(result, scores: dict) -> dict:
         "area_error_final_pose_after_attempt": [r["area_error_final"] for r in recs],
         "area_error": recs[-1]["area_error_initial"] if recs else None,
         "area_error_vs_final_pose": recs[-1]["area_error_final"] if recs else None,
+        "iou": (intersection_over_union(recs[-1]["polygon"], result.true_initial)
+                if recs and result.true_initial is not None else None),
+        "hull_method": sc.hull.method,
+        "planner": sc.sequence.planner,
+        "area_error_ich_after_attempt": ([r.get("area_error_ich_initial") for r in recs]
+                                         if sc.hull.method == "evidence" else None),
+        "evidence": _evidence_summary(result, false_kept),
+        "plans": result.plans,
+        "replanned_positions": result.replanned_positions,
+        "converged": result.converged or None,
+        "derived_defaults": result.derived_defaults,
         "reconstruction_failures": [r for r in result.reconstructions if "polygon" not in r],
         "object_displacement_max_m": disp,
         "object_displacement_first_position_m": disp_first,

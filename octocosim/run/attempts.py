@@ -140,7 +140,9 @@ class AttemptRecorder:
         from ..grasp.touch_model import touch_model
 
         hull = self.scene.scenario.hull
-        return touch_model(self.evidence.evidence, extent=self.scene.hull_extent(), convex=hull.convex)
+        # a contact known along its link to within half a link radius is a point of the model
+        return touch_model(self.evidence.evidence, extent=self.scene.hull_extent(), convex=hull.convex,
+                           point_uncertainty=0.5 * float(np.max(self.scene.radius)))
 
     def latest_model(self):
         """The newest reconstruction's polygon, or None."""

@@ -55,6 +55,10 @@ class RunResult:
         Base positions (1-based) whose first attempt touched nothing and were re-planned.
     converged : dict
         If the run stopped early because the model stopped changing: ``position``, ``change``.
+    derived_defaults : dict
+        The scenario fields left at ``auto`` and what was derived for them (:mod:`octocosim.run.defaults`).
+    touch_models : list of octocosim.grasp.touch_model.TouchModel
+        With the evidence model: the model after each attempt.
     """
 
     scenario: object
@@ -80,6 +84,8 @@ class RunResult:
     plans: list = field(default_factory=list)
     replanned_positions: list = field(default_factory=list)
     converged: dict = field(default_factory=dict)
+    derived_defaults: dict = field(default_factory=dict)
+    touch_models: list = field(default_factory=list)
 
     @property
     def models(self) -> list[dict]:

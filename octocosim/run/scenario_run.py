@@ -43,8 +43,8 @@ class ScenarioRun:
     def __init__(self, scenario, progress: bool = False, profile: bool = False):
         from .scene import Scene
 
-        self.scenario = scenario
         self.scene = Scene(scenario)
+        self.scenario = self.scene.scenario   # with the derived defaults
         self.progress = progress
         self.profile = profile
         self.rng = np.random.default_rng(scenario.sequence.seed)
@@ -71,7 +71,8 @@ class ScenarioRun:
     def execute(self) -> RunResult:
         """Run the whole scenario; failures are recorded in the result, not raised."""
         sc, scene = self.scenario, self.scene
-        result = RunResult(sc, scene.n, true_initial=scene.object_spec.polygon(sc.object_pose))
+        result = RunResult(sc, scene.n, true_initial=scene.object_spec.polygon(sc.object_pose),
+                           derived_defaults=dict(scene.derived))
         t_wall = time.perf_counter()
         sim = seq = loop = None
         try:
@@ -120,6 +121,7 @@ class ScenarioRun:
         result.evidence = self._evidence
         self._attempts = AttemptRecorder(scene, result.true_initial, self._evidence)
         result.attempts, result.reconstructions = self._attempts.attempts, self._attempts.reconstructions
+        result.touch_models = self._attempts.touch_models
         result.trajectory = trajectory.table
         self._truth = truth
         progress = ([Progress(sc.sequence.positions, sc.sequence.attempts_per_position, self._attempts)]
@@ -177,7 +179,10 @@ class ScenarioRun:
             if plan is None:
                 model = self._attempts.latest_model()
                 estimate = (model.centroid.x, model.centroid.y) if model is not None else tuple(sc.object_pose[:2])
-                base, true_base = next_base_pose(sc.sequence, sc.base_pose, position, model, estimate,
+                # keep the straight arm clear of everywhere the object may still be
+                touch = self._attempts.touch_models[-1] if self._attempts.touch_models else None
+                clear_of = touch.upper if touch is not None and touch.upper is not None else model
+                base, true_base = next_base_pose(sc.sequence, sc.base_pose, position, clear_of, estimate,
                                                  *arm_reach(self.scene.arm))
             sim.reset_arm(self.scene.arm_start(true_base, self._initial_configuration()))
             loop.controller.reset()

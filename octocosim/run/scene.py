@@ -29,6 +29,10 @@ class Scene:
 
     Attributes
     ----------
+    scenario : octocosim.files.scenario.Scenario
+        The scenario with its ``auto`` fields resolved (:func:`~octocosim.run.defaults.resolve_defaults`).
+    derived : dict
+        The values derived for them, by dotted field name.
     arm : octocosim.physics.arm.Arm
         The arm, at the scenario's first base pose.
     object_spec : octocosim.files.object_file.ObjectSpec
@@ -43,9 +47,12 @@ class Scene:
         from ..physics.arm import load_arm
         from ..physics.object_model import load_object, object_model
         from ..physics.signals import ArmLayout, ObjectLayout
+        from .defaults import resolve_defaults
 
-        self.scenario = sc = scenario
-        self.arm = load_arm(sc.resolve("arm"), base_pose=tuple(sc.base_pose))
+        self.arm = load_arm(scenario.resolve("arm"), base_pose=tuple(scenario.base_pose))
+        # every 'auto' field, derived from the arm (see run/defaults.py)
+        self.scenario, self.derived = resolve_defaults(scenario, self.arm)
+        sc = self.scenario
         self.object_spec = load_object(sc.resolve("object"))
         self.n = self.arm.n
         self.radius = arm_parameter(self.arm, "radius")
@@ -191,7 +198,7 @@ class Scene:
 
         seq = self.scenario.sequence
         speed = np.full(self.n, seq.joint_speed)
-        if seq.tip_speed is not None:
+        if seq.tip_speed != "none":
             speed = np.minimum(speed, seq.tip_speed / joint_levers(self.arm))
         return speed
 
