@@ -63,13 +63,13 @@ def test_missing_field(tmp_path, good):
 def test_negative_field(tmp_path, good):
     good["links"][2]["length"] = -0.1
     (line,) = _problems(tmp_path, good)
-    assert "links[2].length: got -0.1" in line and "greater than 0" in line
+    assert "links[2].length: got -0.1" in line and "must be >= 0.001 and <= 10 m" in line
 
 
 def test_negative_friction(tmp_path, good):
     good["links"][0]["viscous"] = -1
     (line,) = _problems(tmp_path, good)
-    assert "links[0].viscous: got -1" in line and "greater than or equal to 0" in line
+    assert "links[0].viscous: got -1" in line and "must be >= 0 and <= 1000 N.m.s/rad" in line
 
 
 def test_non_numeric_field(tmp_path, good):

@@ -29,14 +29,24 @@ import pydantic
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..errors import ModelFileError
-from .validation import load_yaml_model
+from .validation import bounded_number, load_yaml_model
 
 __all__ = ["LinkSpec", "ArmSpec", "arm_parameter_names", "load_arm_spec", "LINK_FIELDS",
            "PARAMETER_UNITS"]
 
-_Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-_Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
-_NonNeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
+# Physical ranges, wide enough for any arm of modules on a table, narrow enough that the dynamics stay finite.
+_Length = bounded_number(1e-3, 10.0, "m")
+_Mass = bounded_number(1e-6, 1e3, "kg")
+_Offset = bounded_number(0.0, 10.0, "m")
+_Inertia = bounded_number(0.0, 1e3, "kg.m2", True)
+_Armature = bounded_number(0.0, 1e3, "kg.m2")
+_Viscous = bounded_number(0.0, 1e3, "N.m.s/rad")
+_Coulomb = bounded_number(0.0, 1e3, "N.m")
+_TimeConstant = bounded_number(1e-4, 10.0, "s")
+_Torque = bounded_number(0.0, 1e4, "N.m", True)
+_Angle = bounded_number(-10.0, 10.0, "rad")
+_Radius = bounded_number(1e-4, 1.0, "m")
+_Velocity = bounded_number(1e-6, 10.0, "rad/s")
 
 #: Per-link fields in parameter-vector order, with SI unit and description.
 LINK_FIELDS: dict[str, tuple[str, str]] = {
@@ -79,20 +89,20 @@ class LinkSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    length: _Pos
-    mass: _Pos
-    com: _NonNeg
-    inertia: _Pos
+    length: _Length
+    mass: _Mass
+    com: _Offset
+    inertia: _Inertia
     #: Optional (0 = direct drive): a geared motor's rotor spins `ratio` times faster than the
     #: joint, so it adds ``rotor_inertia * ratio**2`` to that joint's diagonal of M only.
-    armature: _NonNeg = 0.0
-    viscous: _NonNeg
-    coulomb: _NonNeg
-    motor_time_constant: _Pos
-    torque_limit: _Pos
-    q_min: _Real
-    q_max: _Real
-    radius: _Pos
+    armature: _Armature = 0.0
+    viscous: _Viscous
+    coulomb: _Coulomb
+    motor_time_constant: _TimeConstant
+    torque_limit: _Torque
+    q_min: _Angle
+    q_max: _Angle
+    radius: _Radius
 
     @field_validator("q_max")
     @classmethod
@@ -116,10 +126,10 @@ class ArmSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    name: str = "arm"
-    description: str = ""
+    name: str = Field("arm", min_length=1, max_length=100)
+    description: str = Field("", max_length=10000)
     n_links: Optional[Annotated[int, Field(strict=True, ge=1, le=200)]] = None
-    coulomb_velocity: _Pos = 0.01
+    coulomb_velocity: _Velocity = 0.01
     links: Optional[list[LinkSpec]] = None
     link: Optional[LinkSpec] = None
 
@@ -216,6 +226,6 @@ def load_arm_spec(path: str | os.PathLike) -> ArmSpec:
     ...     load_arm_spec(f)
     ... except ModelFileError as e:
     ...     print(e.problems[0].split(": ", 1)[1])
-    link.mass: got -1: Input should be greater than 0
+    link.mass: got -1: must be >= 1e-06 and <= 1000 kg
     """
     return load_yaml_model(Path(path), ArmSpec, error=ModelFileError)

@@ -33,7 +33,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict
 
 from ..errors import ModelFileError
 from .polygon_geometry import convex_decomposition, is_convex, polygon_mass_properties, signed_area
-from .validation import load_yaml_model
+from .validation import bounded_number, load_yaml_model
 
 __all__ = ["ObjectSpec", "load_object"]
 
@@ -48,10 +48,26 @@ def _yaml11_float(v):
 
 
 _Num = BeforeValidator(_yaml11_float)
-Length = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False), _Num]
-NonNeg = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False), _Num]
-Positive = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False), _Num]
-Coordinate = Annotated[float, Strict(), Field(allow_inf_nan=False), _Num]
+
+
+def _number(low: float, high: float, unit: str, low_open: bool = False):
+    """A finite number (not a bool; a YAML 1.1 '1.0e7' string is read as a number) in ``[low, high]``."""
+    return bounded_number(low, high, unit, low_open, _Num)
+
+
+# Physical ranges: objects a planar arm can explore on a table, and numbers the contact model keeps finite.
+Length = _number(1e-3, 10.0, "m")              # sides, widths, radii
+Coordinate = _number(-10.0, 10.0, "m")         # polygon vertices
+Mass = _number(1e-6, 1e4, "kg")
+Inertia = _number(0.0, 1e4, "kg.m2", True)
+Rounding = _number(0.0, 1.0, "m")
+Coefficient = _number(0.0, 10.0, "")           # friction coefficients
+Speed = _number(1e-7, 1.0, "m/s")              # regularisation velocities
+Gravity = _number(0.0, 100.0, "m/s2", True)
+Stiffness = _number(1.0, 1e12, "N/m^p")
+Damping = _number(0.0, 1e6, "s/m")
+#: Smallest polygon area, m2 (a 1 mm square).
+MIN_AREA = 1e-6
 
 _CFG = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -68,9 +84,9 @@ class TableSpec(BaseModel):
     """
 
     model_config = _CFG
-    mu: NonNeg = 0.3
-    stiction_velocity: Positive = 4e-4
-    gravity: Positive = 9.81
+    mu: Coefficient = 0.3
+    stiction_velocity: Speed = 4e-4
+    gravity: Gravity = 9.81
 
 
 class ContactSpec(BaseModel):
@@ -83,11 +99,11 @@ class ContactSpec(BaseModel):
     """
 
     model_config = _CFG
-    stiffness: Positive = 1.0e7
-    exponent: Annotated[float, Strict(), Field(ge=1.0, le=3.0, allow_inf_nan=False), _Num] = 1.5
-    damping: NonNeg = 5.0
-    mu: NonNeg = 0.3
-    velocity: Positive = 1.0e-3
+    stiffness: Stiffness = 1.0e7
+    exponent: _number(1.0, 3.0, "") = 1.5
+    damping: Damping = 5.0
+    mu: Coefficient = 0.3
+    velocity: Speed = 1.0e-3
 
 
 class _Square(BaseModel):
@@ -133,7 +149,7 @@ class _Polygon(BaseModel):
     model_config = _CFG
     kind: Literal["polygon"]
     allow_concave: bool = False
-    vertices: list[tuple[Coordinate, Coordinate]]
+    vertices: list[tuple[Coordinate, Coordinate]] = Field(..., max_length=256)
 
     @pydantic.field_validator("vertices")
     @classmethod
@@ -166,8 +182,8 @@ def _polygon_problem(v: np.ndarray, allow_concave: bool) -> str:
         return f"repeated vertex; needs {allowed}"
     if not LinearRing(v).is_simple:
         return f"polygon is self-intersecting; needs {allowed}"
-    if abs(Polygon(v).area) <= 1e-14:
-        return f"polygon has zero area; needs {allowed}"
+    if abs(Polygon(v).area) < MIN_AREA:
+        return f"polygon area {abs(Polygon(v).area):.3g} m2 is below {MIN_AREA:g} m2 (a 1 mm square); needs {allowed}"
     if not is_convex(v):
         if not allow_concave:
             return ("polygon is not convex (or has collinear vertices) and the contact model needs a convex one; "
@@ -190,12 +206,12 @@ class ObjectSpec(BaseModel):
     """
 
     model_config = _CFG
-    name: str
-    description: str = ""
-    mass: Positive
+    name: str = Field(..., min_length=1, max_length=100)
+    description: str = Field("", max_length=10000)
+    mass: Mass
     shape: Shape
-    rounding_radius: NonNeg = 0.0
-    inertia_override: Positive | None = Field(default=None, alias="inertia")
+    rounding_radius: Rounding = 0.0
+    inertia_override: Inertia | None = Field(default=None, alias="inertia")
     table: TableSpec = TableSpec()
     contact: ContactSpec = ContactSpec()
 

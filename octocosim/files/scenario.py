@@ -13,7 +13,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal, Optional, Union
 
 from pydantic import (
     Field,
@@ -42,7 +42,13 @@ __all__ = [
     "schema_cli",
 ]
 
-Pose = tuple[float, float, float]
+#: Largest distance of a base or object position from the origin, m, and largest heading, rad.
+POSITION_BOUND, HEADING_BOUND = 100.0, 100.0
+_Coordinate = Annotated[float, Field(ge=-POSITION_BOUND, le=POSITION_BOUND)]
+_Heading = Annotated[float, Field(ge=-HEADING_BOUND, le=HEADING_BOUND)]
+Pose = tuple[_Coordinate, _Coordinate, _Heading]
+_Offset = Annotated[float, Field(ge=-1.0, le=1.0)]
+_TurnError = Annotated[float, Field(ge=-math.pi, le=math.pi)]
 
 
 class IntegratorConfig(_Strict):
@@ -51,8 +57,8 @@ class IntegratorConfig(_Strict):
     method: Literal["dopri5", "rosenbrock"] = Field(
         "dopri5", description="explicit Dormand-Prince 5(4), or the linearly implicit Rosenbrock-W RA34PW2 on the "
                               "model's stiff states (the object's velocities under regularised friction)")
-    rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="relative tolerance")
-    atol: PositiveFloat = Field(1e-8, lt=1e-2, description="absolute tolerance")
+    rtol: PositiveFloat = Field(1e-6, ge=1e-14, lt=1e-2, description="relative tolerance")
+    atol: PositiveFloat = Field(1e-8, ge=1e-14, lt=1e-2, description="absolute tolerance")
 
     def start_values(self) -> dict:
         """The FMU parameters these settings set."""
@@ -76,10 +82,12 @@ class SimulationConfig(_Strict):
     order: tuple[Literal["arm", "object"], Literal["arm", "object"]] = Field(
         ("arm", "object"), description="Gauss-Seidel order of the two FMUs")
     fmi_version: Literal[2, 3] = Field(2, description="FMI version of the FMUs built")
-    step: PositiveFloat = Field(0.001, le=0.01, description="communication and control step, s")
-    max_time: PositiveFloat = Field(600.0, description="simulated time after which the run is stopped, s")
-    record_every: PositiveInt = Field(10, description="trajectory.csv keeps every this many steps")
-    me_rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="model-exchange mode: solver relative tolerance")
+    step: PositiveFloat = Field(0.001, ge=1e-4, le=0.01, description="communication and control step, s (0.1 to "
+                                "10 ms: the controller and the sequence are sampled at it)")
+    max_time: PositiveFloat = Field(600.0, le=1e5, description="simulated time after which the run is stopped, s")
+    record_every: PositiveInt = Field(10, le=100000, description="trajectory.csv keeps every this many steps")
+    me_rtol: PositiveFloat = Field(1e-6, ge=1e-12, lt=1e-2, description="model-exchange mode: solver relative "
+                                                                     "tolerance")
     loop: Literal["compiled", "python"] = Field(
         "compiled", description="run the control periods between the sequence's events in C ('compiled', "
                                 "co-simulation modes; bit for bit the same run) or all in Python")
@@ -109,13 +117,13 @@ class DetectionConfig(_Strict):
         "reference_model", description="what the errors compare: angles against a free model (rad) or "
                                        "estimated external joint torques (N.m)")
     threshold: Union[Literal["auto"], PositiveFloat] = Field("auto", description="rad or N.m (see method), or 'auto'")
-    margin: float = Field(3.0, ge=1.0, description="multiple of the free-motion error (auto threshold)")
-    floor: NonNegativeFloat = Field(0.0001, description="added to the auto threshold, rad or N.m (see method)")
-    hold_steps: PositiveInt = Field(2, description="consecutive steps over threshold before a contact counts")
-    observer_gain: PositiveFloat = Field(100.0, description="momentum observer bandwidth, 1/s")
+    margin: float = Field(3.0, ge=1.0, le=1e6, description="multiple of the free-motion error (auto threshold)")
+    floor: NonNegativeFloat = Field(0.0001, le=10.0, description="added to the auto threshold, rad or N.m (see method)")
+    hold_steps: PositiveInt = Field(2, le=10000, description="consecutive steps over threshold before a contact counts")
+    observer_gain: PositiveFloat = Field(100.0, le=1e5, description="momentum observer bandwidth, 1/s")
     calibration_time: PositiveFloat = Field(
-        600.0, description="longest free-motion calibration (auto threshold), s of simulated time; joints whose "
-                           "sweep it does not reach keep the floor alone (summary: calibrated_joints)")
+        600.0, le=1e5, description="longest free-motion calibration (auto threshold), s of simulated time; joints "
+                                   "whose sweep it does not reach keep the floor alone (summary: calibrated_joints)")
 
     @property
     def unit(self) -> str:
@@ -125,11 +133,11 @@ class DetectionConfig(_Strict):
 class ControllerConfig(_Strict):
     """Feed-forward RNE, joint-based impedance and torque PID (paper Sections 2, 5)."""
 
-    tip_stiffness: PositiveFloat = Field(20.0, description="equivalent stiffness at the arm tip, N/m")
-    damping_ratio: PositiveFloat = Field(1.0, description="impedance damping ratio")
-    torque_kp: NonNegativeFloat = Field(10.0, description="torque PID proportional gain, 1")
-    torque_ki: NonNegativeFloat = Field(1000.0, description="torque PID integral gain, 1/s")
-    torque_kd: NonNegativeFloat = Field(0.0, description="torque PID derivative gain, s")
+    tip_stiffness: PositiveFloat = Field(20.0, le=1e5, description="equivalent stiffness at the arm tip, N/m")
+    damping_ratio: PositiveFloat = Field(1.0, le=100.0, description="impedance damping ratio")
+    torque_kp: NonNegativeFloat = Field(10.0, le=1e4, description="torque PID proportional gain, 1")
+    torque_ki: NonNegativeFloat = Field(1000.0, le=1e7, description="torque PID integral gain, 1/s")
+    torque_kd: NonNegativeFloat = Field(0.0, le=100.0, description="torque PID derivative gain, s")
     feed_forward: bool = Field(True, description="add the RNE computed torque of the reference")
     damping_inertia: Literal["held", "free"] = Field(
         "held", description="inertia the damping is sized for: others held (diagonal of M) or free (1/(M^-1)_jj)")
@@ -139,15 +147,17 @@ class SequenceConfig(_Strict):
     """The Octograsp sequence: attempts, back amount, base positions (paper Section 2.1)."""
 
     positions: PositiveInt = Field(2, le=16, description="number of base positions")
-    position_angle: float = Field(math.pi, description="rotation between base positions about the object estimate, rad")
+    position_angle: float = Field(math.pi, ge=-10.0, le=10.0,
+                                  description="rotation between base positions about the object estimate, rad")
     attempts_per_position: PositiveInt = Field(4, le=20)
-    back_amount: NonNegativeFloat = Field(0.1, description="base-joint restriction per attempt, rad")
+    back_amount: NonNegativeFloat = Field(0.1, le=3.0, description="base-joint restriction per attempt, rad")
     joint_speed: PositiveFloat = Field(0.3, le=3.0, description="sweep speed of the moving joint, rad/s")
     tip_speed: Optional[PositiveFloat] = Field(
-        None, description="largest speed of the straight arm's tip in a sweep, m/s: slows the proximal joints, "
-                          "whose sweeps swing the whole arm into the object (default: joint_speed for every joint)")
-    ramp_time: PositiveFloat = Field(0.05, description="time to reach joint_speed, s")
-    settle_time: NonNegativeFloat = Field(0.2, description="hold after each joint stops, s")
+        None, le=10.0, description="largest speed of the straight arm's tip in a sweep, m/s: slows the proximal "
+                                   "joints, whose sweeps swing the whole arm into the object (default: joint_speed "
+                                   "for every joint)")
+    ramp_time: PositiveFloat = Field(0.05, le=100.0, description="time to reach joint_speed, s")
+    settle_time: NonNegativeFloat = Field(0.2, le=100.0, description="hold after each joint stops, s")
     approach_ratio: Optional[float] = Field(
         None, gt=0.0, le=1.0, description="after a contact stop and its settle, the joint sweeps again at this "
                                           "fraction of its sweep speed to touch the object gently (default: no "
@@ -166,11 +176,14 @@ class SequenceConfig(_Strict):
                                  description="fraction of each motor's torque limit a straighten or unwind move "
                                              "may ask for (its duration is stretched to fit)")
     initial_amplitude: NonNegativeFloat = Field(0.3, le=1.5, description="random initial joint angles in [-a, 0], rad")
-    sweep_limit: Optional[float] = Field(None, description="largest angle a joint sweeps to, rad (default: q_max)")
-    base_clearance: NonNegativeFloat = Field(0.04, description="least gap between the straight arm at a new base "
-                                                               "position and the object's current model, m")
-    base_position_error: Pose = Field((0.0, 0.0, 0.0), description="injected error of each repositioning (x, y, heading)")
-    seed: int = Field(1, description="random seed of the initial configurations")
+    sweep_limit: Optional[float] = Field(None, ge=-10.0, le=10.0,
+                                         description="largest angle a joint sweeps to, rad (default: q_max)")
+    base_clearance: NonNegativeFloat = Field(
+        0.04, le=10.0, description="least gap between the straight arm at a new base position and the object's "
+                                   "current model, m")
+    base_position_error: tuple[_Offset, _Offset, _TurnError] = Field(
+        (0.0, 0.0, 0.0), description="injected error of each repositioning (x m, y m, heading rad)")
+    seed: int = Field(1, ge=0, le=2**63 - 1, description="random seed of the initial configurations")
 
 
 class HullConfig(_Strict):
@@ -183,7 +196,8 @@ class HullConfig(_Strict):
     off again (see :func:`octocosim.grasp.reconstruction.reconstruct`).
     """
 
-    a_exp: Union[PositiveFloat, Literal["auto"]] = Field(0.05, description="distance inversion exponent")
+    a_exp: Union[Annotated[float, Field(gt=0.0, le=10.0)], Literal["auto"]] = Field(
+        0.05, description="distance inversion exponent")
     points_per_link: PositiveInt = Field(100, le=10000)
     configurations: Literal["end", "contacts"] = Field(
         "end", description="arm configurations the model is built from: each attempt's end configuration, "
@@ -193,8 +207,8 @@ class HullConfig(_Strict):
 class Scenario(_Strict):
     """A whole experiment.  Load with :func:`load_scenario`."""
 
-    name: str = Field(..., min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
-    description: str = ""
+    name: str = Field(..., min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = Field("", max_length=10000)
     arm: Path = Field(..., description="arm model file, relative to the scenario file")
     object: Path = Field(..., description="object model file, relative to the scenario file")
     base_pose: Pose = Field((0.0, 0.0, 0.0), description="first base position (x m, y m, heading rad)")
@@ -206,11 +220,11 @@ class Scenario(_Strict):
     hull: HullConfig = HullConfig()
     _source: Optional[Path] = PrivateAttr(None)
 
-    @field_validator("base_pose", "object_pose")
+    @field_validator("name")
     @classmethod
-    def _finite_pose(cls, v):
-        if not all(math.isfinite(c) for c in v):
-            raise ValueError("pose values must be finite numbers")
+    def _not_a_directory_step(cls, v):
+        if v in (".", ".."):
+            raise ValueError("must be a name, not '.' or '..' (it names the results directory)")
         return v
 
     @model_validator(mode="after")

@@ -10,23 +10,89 @@ frozen.
 from __future__ import annotations
 
 import os
+import reprlib
+import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
-from pydantic import BaseModel, ConfigDict
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationInfo, field_validator
 
 from ..errors import InputFileError
 
-__all__ = ["StrictModel", "load_yaml_model", "format_validation_errors"]
+__all__ = ["StrictModel", "load_yaml_model", "format_validation_errors", "bounded_number"]
 
 T = TypeVar("T")
 
 
 class StrictModel(BaseModel):
-    """Base of the file schemas: unknown fields are an error, loaded values are frozen."""
+    """Base of the file schemas: unknown fields are an error, loaded values are frozen.
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    Numbers must be finite (``.inf`` and ``.nan`` are refused), and ``true``
+    or ``false`` is not accepted where a number is expected (pydantic would
+    read ``positions: true`` as 1).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        if _holds_bool(value) and not _allows_bool(cls.model_fields[info.field_name].annotation):
+            raise ValueError("expected a number, got a boolean (true/false)")
+        return value
+
+
+def bounded_number(low: float, high: float, unit: str, low_open: bool = False, *extra: Any) -> Any:
+    """The type of a finite number in a sane physical range, whose error message gives the whole range.
+
+    Not a bool and not a string: a strict float (an int is accepted).
+
+    Parameters
+    ----------
+    low, high : float
+        The range; `high` is included, `low` too unless `low_open`.
+    unit : str
+        SI unit, named in the message.
+    low_open : bool
+        Exclude `low` (for quantities that must be positive).
+    *extra
+        Further pydantic metadata (e.g. a ``BeforeValidator``).
+
+    Examples
+    --------
+    >>> import pydantic
+    >>> class M(pydantic.BaseModel):
+    ...     mass: bounded_number(0.0, 1e3, "kg", True)
+    >>> try:
+    ...     M(mass=-1)
+    ... except pydantic.ValidationError as e:
+    ...     print(e.errors()[0]["msg"])
+    Value error, must be > 0 and <= 1000 kg
+    """
+    def check(v: float) -> float:
+        if not ((v > low if low_open else v >= low) and v <= high):
+            raise ValueError(f"must be {'>' if low_open else '>='} {low:g} and <= {high:g} {unit}".rstrip())
+        return v
+
+    return typing.Annotated[(float, Strict(), Field(allow_inf_nan=False)) + extra + (AfterValidator(check),)]
+
+
+def _holds_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, (list, tuple)) and any(isinstance(v, bool) for v in value)
+
+
+def _allows_bool(annotation: Any) -> bool:
+    """Whether `annotation` accepts a bool anywhere (bool itself, Any, or a union or container holding one)."""
+    if annotation is bool or annotation is Any or annotation is object:
+        return True
+    origin = typing.get_origin(annotation)
+    if origin is typing.Literal:
+        return any(isinstance(a, bool) for a in typing.get_args(annotation))
+    if origin is typing.Annotated:
+        return _allows_bool(typing.get_args(annotation)[0])
+    return any(_allows_bool(a) for a in typing.get_args(annotation))
 
 
 def _loc(loc: tuple) -> str:
@@ -87,8 +153,26 @@ def format_validation_errors(path: str | os.PathLike, exc: Any) -> list[str]:
             lines[merged[field]] += f", or {msg[0].lower()}{msg[1:]}"
             continue
         merged[field] = len(lines)
-        lines.append(f"{path}: {field}: got {value!r}: {msg}")
+        # A whole section (a mapping) is not repeated in the message: the field names it.
+        got = "" if isinstance(value, dict) else f"got {_short_repr(value)}: "
+        lines.append(f"{path}: {field}: {got}{' '.join(msg.split())}")
+    if len(lines) > MAX_PROBLEMS:
+        lines = lines[:MAX_PROBLEMS] + [f"{path}: ... and {len(lines) - MAX_PROBLEMS} more problems"]
     return lines
+
+
+#: Most problem lines one file reports (the rest are counted).
+MAX_PROBLEMS = 30
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = 8
+_REPR.maxlevel = 3
+
+
+def _short_repr(value: Any) -> str:
+    """``repr(value)``, cut short for long strings and large or nested lists (never the whole of a big input)."""
+    return _REPR.repr(value)
 
 
 def load_yaml_model(path: str | os.PathLike, model: type[T], error: type[InputFileError] = InputFileError,
@@ -117,19 +201,19 @@ def load_yaml_model(path: str | os.PathLike, model: type[T], error: type[InputFi
     """
     import pydantic
 
+    from .safe_yaml import YAMLProblem, parse_yaml, read_yaml_text
+
     path = Path(path)
     try:
-        text = path.read_text()
+        data = parse_yaml(read_yaml_text(path))
     except FileNotFoundError:
         raise error([f"{path}: file not found"]) from None
+    except IsADirectoryError:
+        raise error([f"{path}: is a directory, not a file"]) from None
     except OSError as e:
-        raise error([f"{path}: cannot read: {e.strerror}"]) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        raise error([f"{path}: not valid YAML{where}: {getattr(e, 'problem', e)}"]) from None
+        raise error([f"{path}: cannot read: {e.strerror or e}"]) from None
+    except YAMLProblem as e:
+        raise error([f"{path}: {e}"]) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
