@@ -17,6 +17,11 @@ __all__ = [
     "CompilerError",
     "FMUError",
     "GeometryError",
+    "BuildCacheError",
+    "OutputError",
+    "Terminated",
+    "RECEIVED_SIGNALS",
+    "raise_if_signalled",
 ]
 
 
@@ -66,3 +71,47 @@ class FMUError(OctocosimError, RuntimeError):
 
 class GeometryError(OctocosimError, ValueError):
     """Input points or shapes cannot be processed (degenerate, non-finite, ...)."""
+
+
+class BuildCacheError(OctocosimError, OSError):
+    """The build cache (``$OCTOCOSIM_CACHE``) cannot be created or written."""
+
+
+class OutputError(OctocosimError, OSError):
+    """An output file or directory cannot be written (checked before a run starts)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """The process was asked to stop by a signal (SIGTERM); handled like Ctrl-C, so cleanup and writing run.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received.
+    """
+
+    def __init__(self, signum: int = 15):
+        self.signum = signum
+        super().__init__(f"terminated by signal {signum}")
+
+
+#: The signals (SIGINT, SIGTERM) the command line's handlers received during this command, in order.
+#: A handler raises at once, but C extensions that call back into Python may swallow the exception
+#: (CasADi does, while it builds models); :func:`raise_if_signalled` raises it again.
+RECEIVED_SIGNALS: list[int] = []
+
+
+def raise_if_signalled() -> None:
+    """Raise ``KeyboardInterrupt`` (SIGINT) or :class:`Terminated` if a signal was received in this command.
+
+    Called at the checkpoints of a run (after the models are built, after
+    calibration, at every base position), so an interrupt lost inside a
+    C extension still stops the run there.
+
+    Examples
+    --------
+    >>> raise_if_signalled()   # nothing received
+    """
+    if RECEIVED_SIGNALS:
+        signum = RECEIVED_SIGNALS[-1]
+        raise KeyboardInterrupt() if signum == 2 else Terminated(signum)
