@@ -75,7 +75,13 @@ class FMUInstance:
         self.path = Path(path)
         self.kind = kind
         self.check_inputs = check_inputs
-        self.md = read_model_description(str(self.path))
+        self.calls = None
+        self._unzipdir = ""
+        try:
+            self.md = read_model_description(str(self.path))
+        except Exception as e:  # not a zip, no or a broken modelDescription.xml
+            raise FMUError(f"{instance_name or self.path.name}: {self.path} is not a readable FMU: "
+                           f"{type(e).__name__}: {' '.join(str(e).split())}") from None
         self.fmi = int(self.md.fmiVersion[0])
         self.label = instance_name or self.md.modelName
         if (self.md.coSimulation if kind == "cs" else self.md.modelExchange) is None:
@@ -92,14 +98,23 @@ class FMUInstance:
         starts = {v.name: v.start for v in self.md.modelVariables}
         self.inputs[:] = [float(starts[n]) if starts[n] is not None else 0.0 for n in inputs]
         self.log: list[str] = []
-        self._unzipdir = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix="octocosim-fmu-"))
-        self.calls = CALL_TABLES[self.fmi].instantiate(self.md, kind, self._unzipdir, self.label, self._logged)
-        self._in_vr = (ctypes.c_uint * len(inputs))(*[self.vr[n] for n in inputs])
-        self._out_vr = (ctypes.c_uint * len(outputs))(*[self.vr[n] for n in outputs])
-        self._write = self.calls.setter(self._in_vr, len(inputs), self.inputs.ctypes.data_as(_DOUBLE_P))
-        self._read = self.calls.getter(self._out_vr, len(outputs), self.outputs.ctypes.data_as(_DOUBLE_P))
-        self.t = float(start_time)
-        self.initialize(start_values, start_time)
+        # From here on every way out but success frees what was made: the extracted files above all.
+        try:
+            self._unzipdir = tempfile.mkdtemp(prefix="octocosim-fmu-")
+            try:
+                extract(str(self.path), unzipdir=self._unzipdir)
+            except Exception as e:
+                raise FMUError(f"{self.label}: cannot extract {self.path}: {type(e).__name__}: {e}") from None
+            self.calls = CALL_TABLES[self.fmi].instantiate(self.md, kind, self._unzipdir, self.label, self._logged)
+            self._in_vr = (ctypes.c_uint * len(inputs))(*[self.vr[n] for n in inputs])
+            self._out_vr = (ctypes.c_uint * len(outputs))(*[self.vr[n] for n in outputs])
+            self._write = self.calls.setter(self._in_vr, len(inputs), self.inputs.ctypes.data_as(_DOUBLE_P))
+            self._read = self.calls.getter(self._out_vr, len(outputs), self.outputs.ctypes.data_as(_DOUBLE_P))
+            self.t = float(start_time)
+            self.initialize(start_values, start_time)
+        except BaseException:
+            self.free()
+            raise
 
     # -- set-up ---------------------------------------------------------------
     def _logged(self, status: int, message) -> None:
@@ -129,8 +144,11 @@ class FMUInstance:
         self.t = float(t0)
         try:
             self.calls.initialize(t0, lambda: self.set_values(start_values), self.kind == "me")
+        except FMUError as e:  # a status check below already named the instance and quoted the FMU
+            reason = str(e).removeprefix(f"{self.label}: ")
+            raise FMUError(f"{self.label}: initialisation failed at t={t0:g} s: {reason}") from None
         except Exception as e:  # fmpy raises its own FMICallException
-            said = f" (the FMU says: {self.log[-1]})" if self.log else ""
+            said = f" (the FMU says: {self.log[-1]})" if self.log and self.log[-1] not in str(e) else ""
             raise FMUError(f"{self.label}: initialisation failed at t={t0:g} s: {e}{said}") from None
         self.read_outputs()
 
@@ -308,11 +326,15 @@ class FMUInstance:
     def free(self) -> None:
         """Terminate and free the instance and its extracted files (again is harmless)."""
         calls = getattr(self, "calls", None)
-        if calls is not None:
-            try:
-                calls.fmu.terminate()
-            except Exception:  # an instance in error may refuse to terminate; it is freed all the same
-                pass
-            calls.fmu.freeInstance()
-            self.calls = None
-        shutil.rmtree(getattr(self, "_unzipdir", ""), ignore_errors=True)
+        try:
+            if calls is not None:
+                self.calls = None
+                try:
+                    calls.fmu.terminate()
+                except Exception:  # an instance in error may refuse to terminate; it is freed all the same
+                    pass
+                calls.fmu.freeInstance()
+        finally:
+            if getattr(self, "_unzipdir", ""):
+                shutil.rmtree(self._unzipdir, ignore_errors=True)
+                self._unzipdir = ""
