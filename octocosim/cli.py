@@ -9,12 +9,22 @@ and give a non-zero exit status.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import signal
 import sys
+import threading
 
 __all__ = ["main"]
 
 EXIT_ERROR = 2
 EXIT_CHECK_FAILED = 1
+#: A run that finished without a model of the object (the same code as a failed check).
+EXIT_NO_RECONSTRUCTION = 1
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+_RUN_EXIT = {"completed": 0, "no_reconstruction": EXIT_NO_RECONSTRUCTION, "interrupted": EXIT_INTERRUPTED}
 
 
 def _cmd_run(args):
@@ -22,7 +32,7 @@ def _cmd_run(args):
 
     summary = run_scenario(args.scenario, out_dir=args.output, progress=not args.quiet,
                            overrides=dict(args.set or []), profile=args.profile)
-    return 0 if summary.get("status") == "completed" else EXIT_ERROR
+    return _RUN_EXIT.get(summary.get("status"), EXIT_ERROR)
 
 
 def _cmd_export(args):
@@ -75,16 +85,38 @@ def _cmd_bench(args):
 
 def _key_value(text: str):
     if "=" not in text:
-        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE, got {text[:80]!r}")
     key, value = text.split("=", 1)
-    import yaml
+    key = key.strip()
+    if not key or len(key) > 200 or not all(part.isidentifier() for part in key.split(".")):
+        raise argparse.ArgumentTypeError(f"FIELD must be a dotted field name such as sequence.positions, "
+                                         f"got {key[:80]!r}")
+    from .files.safe_yaml import YAMLProblem, parse_yaml
 
-    return key.strip(), yaml.safe_load(value)
+    try:
+        return key, parse_yaml(value)
+    except YAMLProblem as e:
+        raise argparse.ArgumentTypeError(f"{key}: the value {value[:80]!r} is {e}") from None
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one ``octocosim: error:`` line like every other error."""
+
+    def error(self, message):
+        """Print the problem in one line (with where to find the usage) and exit with status 2.
+
+        Parameters
+        ----------
+        message : str
+            argparse's description of the problem.
+        """
+        self.exit(EXIT_ERROR, f"octocosim: error: {self.prog}: {' '.join(message.split())} "
+                              f"(see '{self.prog} --help')\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``octocosim`` command."""
-    p = argparse.ArgumentParser(prog="octocosim", description=__doc__.splitlines()[0])
+    p = _Parser(prog="octocosim", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     s = sub.add_parser("run", help="co-simulate a scenario: Octograsp then the inverse convex hull")
@@ -157,26 +189,101 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the ``octocosim`` command with `argv` (default ``sys.argv[1:]``).
 
-    Returns the exit status instead of exiting, so tests call it in-process.
+    Returns the exit status instead of exiting, so tests call it in-process:
+    0 success, 1 a check failed (``check``) or a run gave no model of the
+    object, 2 an error (one ``octocosim: error:`` line each, no traceback),
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM).  SIGINT and SIGTERM
+    raise an exception in the main thread, so a run frees its FMUs and
+    writes what it gathered before the command ends.  Set
+    ``OCTOCOSIM_TRACEBACK=1`` to see the traceback of an unexpected error.
 
     Parameters
     ----------
     argv : list of str, optional
         The command line after the program name, e.g. ``["run", "scenarios/square_4link.yaml", "-q"]``.
     """
-    from .errors import OctocosimError
+    from .errors import RECEIVED_SIGNALS, OctocosimError, Terminated
 
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, or a usage error already printed
+        return e.code if isinstance(e.code, int) else EXIT_ERROR
+    del RECEIVED_SIGNALS[:]
+    try:
+        with _signals_raise(), _one_line_warnings():
+            status = int(args.func(args) or 0)
+        if status == 0 and RECEIVED_SIGNALS:  # a signal some library swallowed
+            raise Terminated(RECEIVED_SIGNALS[-1]) if RECEIVED_SIGNALS[-1] != signal.SIGINT else KeyboardInterrupt
+        if status == EXIT_INTERRUPTED and RECEIVED_SIGNALS[-1:] == [signal.SIGTERM]:
+            status = EXIT_TERMINATED
+        return status
     except OctocosimError as e:
-        for line in str(e).splitlines() or [type(e).__name__]:
-            print(f"octocosim: error: {line}", file=sys.stderr)
+        _error_lines(str(e).splitlines() or [type(e).__name__])
         return EXIT_ERROR
+    except Terminated:
+        print("octocosim: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("octocosim: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as e:  # a bug: still one line, unless asked for the traceback
+        if os.environ.get("OCTOCOSIM_TRACEBACK"):
+            raise
+        _error_lines([f"internal error: {type(e).__name__}: {' '.join(str(e).split())[:500]} "
+                      "(set OCTOCOSIM_TRACEBACK=1 for the traceback, and please report it)"])
+        return EXIT_ERROR
+
+
+def _error_lines(lines: list[str]) -> None:
+    for line in lines:
+        print(f"octocosim: error: {line}", file=sys.stderr)
+
+
+@contextlib.contextmanager
+def _signals_raise():
+    """SIGINT raises KeyboardInterrupt and SIGTERM :class:`~octocosim.errors.Terminated` in the main thread.
+
+    Each signal is also recorded (:data:`~octocosim.errors.RECEIVED_SIGNALS`)
+    for the library to raise again where an extension swallowed it.  A
+    signal the process ignores (``nohup``, a background job) stays ignored.
+    """
+    from .errors import RECEIVED_SIGNALS, Terminated
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_for(signum, frame):
+        RECEIVED_SIGNALS.append(signum)
+        raise KeyboardInterrupt if signum == signal.SIGINT else Terminated(signum)
+
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            previous[signum] = signal.signal(signum, raise_for)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+@contextlib.contextmanager
+def _one_line_warnings():
+    """Warnings (e.g. a damaged build cache entry being rebuilt) as one ``octocosim: warning:`` line."""
+    import warnings
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"octocosim: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -172,7 +172,8 @@ _REPR.maxlevel = 3
 
 def _short_repr(value: Any) -> str:
     """``repr(value)``, cut short for long strings and large or nested lists (never the whole of a big input)."""
-    return _REPR.repr(value)
+    text = _REPR.repr(value)
+    return text if len(text) <= 100 else text[:97] + "..."
 
 
 def load_yaml_model(path: str | os.PathLike, model: type[T], error: type[InputFileError] = InputFileError,

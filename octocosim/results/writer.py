@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import Terminated
 from ..files.atomic import atomic_write, write_csv_atomic, write_json_atomic
 from ..grasp.metrics import detection_scores
 
-__all__ = ["write_results", "summary_of"]
+__all__ = ["write_results", "summary_of", "write_setup_failure", "RESULT_FILES"]
 
 
 def _nan_to_none(x):
@@ -30,8 +31,20 @@ def _nan_to_none(x):
     return x
 
 
+#: The files a run writes (besides the figures, :data:`octocosim.results.figures.FIGURES`).
+RESULT_FILES = ("summary.json", "contacts.csv", "sweeps.csv", "attempts.json", "trajectory.csv",
+                "reconstruction.wkt", "reconstruction.geojson")
+
+
 def write_results(result, out: Path) -> dict:
     """Write everything `result` gathered into the directory `out`; returns the summary.
+
+    ``summary.json`` is written first (with ``results_complete: false``) and
+    again last, so the directory always holds one that a reader can trust;
+    the files an earlier run left there are removed before the new ones are
+    written.  A file that cannot be written is named in the summary's
+    ``write_errors`` and costs none of the others.  Interrupted (Ctrl-C,
+    SIGTERM) while writing, the summary says so and the interrupt goes on.
 
     Parameters
     ----------
@@ -40,48 +53,91 @@ def write_results(result, out: Path) -> dict:
     out : path-like
         The results directory (made if absent).
     """
-    from shapely.geometry import mapping
+    from .figures import FIGURES
 
     out = Path(out)
     n = result.n
-    sc = result.scenario
     truth = result.truth
     scores = detection_scores(result.sweeps, truth if truth is not None else np.zeros((0, 3 + n)))
-    _write_contacts(out / "contacts.csv", result, truth)
-    judged = iter(scores.pop("sweeps"))
-    write_csv_atomic(out / "sweeps.csv", ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end",
-                                          "first_true_touch", "first_loaded", "verdict", "approach"],
-                     [[s.position + 1, s.attempt + 1, s.joint, s.t_start, s.t_end, s.ended_by, s.q_end,
-                       *(next(judged).values() if s.ended_by != "running" else ("", "", "running")), int(s.approach)]
-                      for s in result.sweeps])
-    write_json_atomic(out / "attempts.json", {"base_poses": [list(b) for b in result.base_poses],
-                                               "true_base_poses": [list(b) for b in result.true_base_poses],
-                                               "object_initial_pose": list(sc.object_pose),
-                                               "object_final_pose": list(result.final_object_pose),
-                                               "attempts": result.attempts})
-    traj = result.trajectory
-    if traj is not None:
-        write_csv_atomic(out / "trajectory.csv", traj.columns, (r for b in traj.blocks() for r in b.tolist()))
-    recs = result.models
-    if recs:
-        with atomic_write(out / "reconstruction.wkt") as f:
-            f.write(recs[-1]["polygon"].wkt + "\n")
+    judged = scores.pop("sweeps")
+    summary = {**summary_of(result, scores), "results_complete": False}
+    write_json_atomic(out / "summary.json", summary)
+    written = ["summary.json"]
+    try:
+        for name in RESULT_FILES[1:] + FIGURES:
+            (out / name).unlink(missing_ok=True)  # an earlier run's, which this one may not replace
+        errors = _write_files(result, out, judged, written)
+        try:
+            from .figures import make_figures
+
+            written += [p.name for p in make_figures(out)]
+        except Exception as e:  # a figure must never cost the results
+            summary["figure_error"] = str(e)
+    except KeyboardInterrupt as e:
+        summary.update(status="interrupted", results_complete=False, stopped={
+            **(result.stopped or {}), "run_status": result.status,
+            "reason": f"{'terminated' if isinstance(e, Terminated) else 'interrupted'} while the results were "
+                      f"written: only {', '.join(written)} written"})
+        write_json_atomic(out / "summary.json", summary)
+        raise
+    if errors:
+        summary["write_errors"] = errors
+    summary["results_complete"] = not errors
+    write_json_atomic(out / "summary.json", summary)
+    return summary
+
+
+def _write_files(result, out: Path, judged: list, written: list) -> list[str]:
+    """The data files, each on its own: returns the problems of those that could not be written."""
+    from shapely.geometry import mapping
+
+    sc = result.scenario
+    judged = iter(judged)
+
+    def sweeps(path):
+        write_csv_atomic(path, ["position", "attempt", "joint", "t_start", "t_end", "ended_by", "q_end",
+                                "first_true_touch", "first_loaded", "verdict", "approach"],
+                         [[s.position + 1, s.attempt + 1, s.joint, s.t_start, s.t_end, s.ended_by, s.q_end,
+                           *(next(judged).values() if s.ended_by != "running" else ("", "", "running")),
+                           int(s.approach)] for s in result.sweeps])
+
+    def attempts(path):
+        write_json_atomic(path, {"base_poses": [list(b) for b in result.base_poses],
+                                 "true_base_poses": [list(b) for b in result.true_base_poses],
+                                 "object_initial_pose": list(sc.object_pose),
+                                 "object_final_pose": list(result.final_object_pose),
+                                 "attempts": result.attempts})
+
+    def trajectory(path):
+        traj = result.trajectory
+        write_csv_atomic(path, traj.columns, (r for b in traj.blocks() for r in b.tolist()))
+
+    def wkt(path):
+        with atomic_write(path) as f:
+            f.write(result.models[-1]["polygon"].wkt + "\n")
+
+    def geojson(path):
         feats = [{"type": "Feature", "properties": {"after_attempt": r["after_attempt"],
                                                     "area_error_initial": r["area_error_initial"]},
-                  "geometry": mapping(r["polygon"])} for r in recs]
+                  "geometry": mapping(r["polygon"])} for r in result.models]
         feats.append({"type": "Feature", "properties": {"name": "true object, initial pose"},
                       "geometry": mapping(result.true_initial)})
-        write_json_atomic(out / "reconstruction.geojson", {"type": "FeatureCollection", "features": feats})
-    summary = summary_of(result, scores)
-    write_json_atomic(out / "summary.json", summary)
-    try:
-        from .figures import make_figures
+        write_json_atomic(path, {"type": "FeatureCollection", "features": feats})
 
-        make_figures(out)
-    except Exception as e:  # a figure must never cost the results
-        summary["figure_error"] = str(e)
-        write_json_atomic(out / "summary.json", summary)
-    return summary
+    steps = [("contacts.csv", lambda path: _write_contacts(path, result, result.truth)), ("sweeps.csv", sweeps),
+             ("attempts.json", attempts)]
+    if result.trajectory is not None:
+        steps.append(("trajectory.csv", trajectory))
+    if result.models:
+        steps += [("reconstruction.wkt", wkt), ("reconstruction.geojson", geojson)]
+    errors = []
+    for name, write in steps:
+        try:
+            write(out / name)
+            written.append(name)
+        except Exception as e:
+            errors.append(f"{name}: {type(e).__name__}: {' '.join(str(e).split())}")
+    return errors
 
 
 def _write_contacts(path: Path, result, truth) -> None:
@@ -175,3 +231,34 @@ def summary_of(result, scores: dict) -> dict:
         "base_poses": [list(b) for b in result.base_poses],
     }
     return _nan_to_none(summary)
+
+
+def write_setup_failure(out: Path, scenario, error: BaseException) -> dict:
+    """``summary.json`` of a run that stopped before it began (building the models, the compiler, a signal).
+
+    Parameters
+    ----------
+    out : path-like
+        The results directory.
+    scenario : octocosim.files.scenario.Scenario
+        What was to be run.
+    error : BaseException
+        Why it stopped.
+    """
+    from .figures import FIGURES
+
+    interrupted = isinstance(error, KeyboardInterrupt)
+    if isinstance(error, Terminated):
+        reason = "terminated by signal SIGTERM"
+    elif interrupted:
+        reason = "interrupted by the user (Ctrl-C)"
+    else:
+        reason = " ".join(str(error).split()) or type(error).__name__
+    summary = {"scenario": scenario.name, "status": "interrupted" if interrupted else "failed",
+               "stopped": {"t": 0.0, "phase": "set-up", "reason": reason}, "attempts": 0,
+               "area_error_after_attempt": [], "area_error": None, "mode": scenario.simulation.mode,
+               "fmi_version": scenario.simulation.fmi_version, "results_complete": True}
+    write_json_atomic(Path(out) / "summary.json", summary)
+    for name in RESULT_FILES[1:] + FIGURES:
+        (Path(out) / name).unlink(missing_ok=True)
+    return summary

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..grasp.detection import ContactDetector
 from .loop import ControlLoop, TimeLimit
-from .observers import WorstFreeMotionError
+from .observers import Progress, WorstFreeMotionError
 
 __all__ = ["Calibration", "calibrate"]
 
@@ -42,7 +42,7 @@ class Calibration:
     joints_reached: int
 
 
-def calibrate(scene, make_controller=None) -> Calibration:
+def calibrate(scene, make_controller=None, progress: bool = False) -> Calibration:
     """Thresholds for `scene`'s detection settings.
 
     Parameters
@@ -51,6 +51,8 @@ def calibrate(scene, make_controller=None) -> Calibration:
         The arm and object, and the scenario.
     make_controller : callable, optional
         ``() -> (controller, signal)``; default ``scene.controller``.
+    progress : bool
+        Print a line on stderr as each joint's calibration sweep begins.
     """
     sc = scene.scenario
     d = sc.detection
@@ -66,7 +68,8 @@ def calibrate(scene, make_controller=None) -> Calibration:
                              attempts_per_position=1)
         seq.start_position(0.0, np.zeros(n), 0)
         worst = WorstFreeMotionError(n)
-        loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, [worst],
+        lines = [Progress(1, 1, None, label="calibration")] if progress else []
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, [worst, *lines],
                            compiled=sc.simulation.loop == "compiled")
         signal.reset(*loop.sensors())
         try:

@@ -184,18 +184,21 @@ class Progress:
     ----------
     positions, attempts : int
         The sequence's base positions and attempts per position.
-    attempts_recorder : octocosim.run.attempts.AttemptRecorder
-        Whose latest reconstruction each attempt line reports.
+    attempts_recorder : octocosim.run.attempts.AttemptRecorder or None
+        Whose latest reconstruction each attempt line reports (None: no attempt lines).
     stream : file, optional
         Where the lines go (default stderr).
+    label : str, optional
+        Begins every sweep line instead of the position and attempt (e.g. ``"calibration"``).
     """
 
     acts_on_events_only = True  # it prints on phase changes and events: the compiled loop may skip the rest
 
-    def __init__(self, positions: int, attempts: int, attempts_recorder, stream=None):
+    def __init__(self, positions: int, attempts: int, attempts_recorder, stream=None, label: str | None = None):
         self.positions, self.attempts = positions, attempts
         self.recorder = attempts_recorder
         self.stream = stream
+        self.label = label
         self._last = None
 
     def say(self, text: str) -> None:
@@ -219,19 +222,20 @@ class Progress:
             The loop, for its sequence.
         """
         seq = loop.sequence
-        if p.event == Event.ATTEMPT_DONE:
+        if p.event == Event.ATTEMPT_DONE and self.recorder is not None:
             rec = self.recorder.reconstructions[-1] if self.recorder.reconstructions else {}
             if "area_error_initial" in rec:
                 self.say(f"t={p.t:8.3f} s  attempt {len(self.recorder.attempts)} recorded: area error "
                          f"{rec['area_error_initial']:.1f} % (initial pose)")
-        elif p.event == Event.POSITION_DONE:
+        elif p.event == Event.POSITION_DONE and self.recorder is not None:
             self.say(f"t={p.t:8.3f} s  position {seq.position + 1} done")
         key = (p.phase, p.joint, seq.attempt)
         if key != self._last:
             self._last = key
             if p.phase == Phase.SWEEP:
-                self.say(f"t={p.t:8.3f} s  position {seq.position + 1}/{self.positions}  "
-                         f"attempt {seq.attempt + 1}/{self.attempts}  joint {p.joint + 1} sweeping")
+                where = self.label or (f"position {seq.position + 1}/{self.positions}  "
+                                       f"attempt {seq.attempt + 1}/{self.attempts}")
+                self.say(f"t={p.t:8.3f} s  {where}  joint {p.joint + 1} sweeping")
 
 
 class WorstFreeMotionError:

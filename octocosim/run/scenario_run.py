@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import sys
 import time
+import traceback
 
 import numpy as np
 
-from ..errors import OctocosimError
+from ..errors import OctocosimError, Terminated, raise_if_signalled
 from .loop import ControlLoop, TimeLimit
 from .result import RunResult
 
@@ -57,7 +58,7 @@ class ScenarioRun:
         """The detection thresholds (:func:`octocosim.run.calibration.calibrate`)."""
         from .calibration import calibrate
 
-        return calibrate(self.scene, self.controller)
+        return calibrate(self.scene, self.controller, progress=self.progress)
 
     def _say(self, text: str) -> None:
         if self.progress:
@@ -69,12 +70,24 @@ class ScenarioRun:
         return -a * self.rng.random(self.scene.n)
 
     def execute(self) -> RunResult:
-        """Run the whole scenario; failures are recorded in the result, not raised."""
+        """Run the whole scenario; failures are recorded in the result, not raised.
+
+        The result's status is ``completed`` (with a model of the object),
+        ``no_reconstruction`` (the sequence finished but no attempt gave a
+        model), ``failed`` (an error stopped it, with where and why; an
+        unexpected exception is recorded with its traceback) or
+        ``interrupted`` (Ctrl-C or SIGTERM).  The FMU instances are freed on
+        every path.
+        """
         sc, scene = self.scenario, self.scene
         result = RunResult(sc, scene.n, true_initial=scene.object_spec.polygon(sc.object_pose))
         t_wall = time.perf_counter()
         sim = seq = loop = None
         try:
+            raise_if_signalled()
+            if sc.detection.threshold == "auto":
+                self._say(f"calibrating the contact detector on free motion (at most "
+                          f"{min(sc.detection.calibration_time, sc.simulation.max_time):g} s simulated)")
             result.calibration = cal = self.calibrate()
             self._say(f"detection thresholds ({sc.detection.unit}): {np.array2string(cal.thresholds, precision=4)}")
             from ..grasp.detection import ContactDetector
@@ -86,16 +99,19 @@ class ScenarioRun:
             loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, self._observers(result, ctrl, cal, signal),
                                compiled=sc.simulation.loop == "compiled", profile=self.profile)
             for position in range(sc.sequence.positions):
+                raise_if_signalled()
                 self._start_position(result, loop, position)
                 loop.run_until_done(sc.simulation.max_time, "simulation.max_time")
+            raise_if_signalled()
             result.status = "completed"
         except (TimeLimit, OctocosimError) as e:
-            result.status = "failed"
-            result.stopped = {**self._where(sim, seq), "reason": str(e)}
-            self._say(f"run stopped: {e}")
-        except KeyboardInterrupt:
-            result.status = "interrupted"
-            result.stopped = {**self._where(sim, seq), "reason": "interrupted by the user (Ctrl-C)"}
+            self._stop(result, "failed", sim, seq, str(e))
+        except KeyboardInterrupt as e:
+            self._stop(result, "interrupted", sim, seq, "terminated by signal SIGTERM" if isinstance(e, Terminated)
+                       else "interrupted by the user (Ctrl-C)")
+        except Exception as e:  # a bug, or an input no check foresaw: the run keeps what it gathered all the same
+            self._stop(result, "failed", sim, seq, f"internal error: {type(e).__name__}: {' '.join(str(e).split())}")
+            result.stopped["traceback"] = traceback.format_exc()
         finally:
             result.wall_time = time.perf_counter() - t_wall
             result.sim_time = sim.t if sim is not None else 0.0
@@ -107,7 +123,16 @@ class ScenarioRun:
                 result.profile = loop.profile()
             truth = getattr(self, "_truth", None)
             result.truth = truth.table() if truth is not None else None
+        if result.status == "completed" and not result.models:
+            failures = "; ".join(sorted({str(r.get("error", "no model")) for r in result.reconstructions}))
+            self._stop(result, "no_reconstruction", sim, seq, "the sequence finished but no attempt gave a model of "
+                       "the object" + (f" ({failures})" if failures else " (no attempt was recorded)"))
         return result
+
+    def _stop(self, result: RunResult, status: str, sim, seq, reason: str) -> None:
+        result.status = status
+        result.stopped = {**self._where(sim, seq), "reason": reason}
+        self._say(f"run stopped: {reason}" if status != "no_reconstruction" else f"no reconstruction: {reason}")
 
     def _observers(self, result: RunResult, ctrl, cal, signal) -> list:
         from .attempts import AttemptRecorder
