@@ -32,7 +32,17 @@ def _cmd_run(args):
 
     summary = run_scenario(args.scenario, out_dir=args.output, progress=not args.quiet,
                            overrides=dict(args.set or []), profile=args.profile)
-    return _RUN_EXIT.get(summary.get("status"), EXIT_ERROR)
+    out = args.output if args.output is not None else os.path.join("results", summary.get("scenario", ""))
+    status, stopped = summary.get("status"), summary.get("stopped") or {}
+    reason = " ".join(str(stopped.get("reason", "")).split())
+    if status == "failed":
+        print(f"octocosim: error: the run failed at t={stopped.get('t', 0):g} s: {reason} (what it gathered is in "
+              f"{out})", file=sys.stderr)
+    elif status == "no_reconstruction":
+        print(f"octocosim: error: no reconstruction: {reason} (results in {out})", file=sys.stderr)
+    elif status == "interrupted":
+        print(f"octocosim: {reason} (what it gathered is in {out})", file=sys.stderr)
+    return _RUN_EXIT.get(status, EXIT_ERROR)
 
 
 def _cmd_export(args):
@@ -227,6 +237,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("octocosim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as e:  # the machine's doing (a file, a directory, the disk), not a bug
+        where = f"{e.filename}: " if e.filename else ""
+        _error_lines([f"{where}{e.strerror or ' '.join(str(e).split())}"])
+        return EXIT_ERROR
     except Exception as e:  # a bug: still one line, unless asked for the traceback
         if os.environ.get("OCTOCOSIM_TRACEBACK"):
             raise

@@ -125,14 +125,17 @@ class ScenarioRun:
             result.truth = truth.table() if truth is not None else None
         if result.status == "completed" and not result.models:
             failures = "; ".join(sorted({str(r.get("error", "no model")) for r in result.reconstructions}))
-            self._stop(result, "no_reconstruction", sim, seq, "the sequence finished but no attempt gave a model of "
-                       "the object" + (f" ({failures})" if failures else " (no attempt was recorded)"))
+            result.status = "no_reconstruction"
+            result.stopped = {"t": round(result.sim_time, 6), "phase": "done",
+                              "reason": "the sequence finished but no attempt gave a model of the object"
+                                        + (f" ({failures})" if failures else " (no attempt was recorded)")}
+            self._say(f"no reconstruction: {result.stopped['reason']}")
         return result
 
     def _stop(self, result: RunResult, status: str, sim, seq, reason: str) -> None:
         result.status = status
         result.stopped = {**self._where(sim, seq), "reason": reason}
-        self._say(f"run stopped: {reason}" if status != "no_reconstruction" else f"no reconstruction: {reason}")
+        self._say(f"run stopped: {reason}")
 
     def _observers(self, result: RunResult, ctrl, cal, signal) -> list:
         from .attempts import AttemptRecorder

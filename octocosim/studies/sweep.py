@@ -26,7 +26,7 @@ __all__ = ["run_one", "run_sweep", "sweep_cli", "read_table", "TABLE_COLUMNS"]
 TABLE_COLUMNS = ["run", "status", "error", "area_error", "area_error_vs_final_pose", "area_error_after_attempt",
                  "attempts", "object_displacement_max_m", "detection_precision", "detection_recall",
                  "simulated_time_s", "wall_time_s", "directory"]
-_FINISHED = ("completed", "failed")
+_FINISHED = ("completed", "no_reconstruction", "failed")
 
 
 def run_one(scenario_path: str, out_dir: str, overrides: dict) -> dict:
