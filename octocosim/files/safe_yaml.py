@@ -210,6 +210,8 @@ def _one_line(e: yaml.YAMLError) -> str:
     mark = getattr(e, "problem_mark", None)
     where = f" (line {mark.line + 1})" if mark is not None else ""
     problem = getattr(e, "problem", None) or str(e)
+    if "maximum nesting depth" in str(problem):  # libyaml's own limit (1000 flow levels) came first
+        return f"nested more than {MAX_DEPTH} levels deep{where}"
     context = getattr(e, "context", None)
     text = f"{context}: {problem}" if context else problem
     return f"not valid YAML{where}: " + " ".join(str(text).split())

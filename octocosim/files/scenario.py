@@ -266,9 +266,14 @@ def _nest(overrides: dict) -> dict:
     nested: dict = {}
     for key, value in overrides.items():
         node = nested
-        parts = key.split(".")
-        for part in parts[:-1]:
+        parts = str(key).split(".")
+        for k, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ScenarioError([f"overrides: {key}: {'.'.join(parts[:k + 1])} is also set to a value, "
+                                     "so it cannot be a section"])
+        if isinstance(node.get(parts[-1]), dict) and not isinstance(value, dict):
+            raise ScenarioError([f"overrides: {key}: fields inside it are also set, so it cannot be a value"])
         node[parts[-1]] = value
     return nested
 

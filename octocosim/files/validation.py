@@ -215,6 +215,8 @@ def load_yaml_model(path: str | os.PathLike, model: type[T], error: type[InputFi
         raise error([f"{path}: cannot read: {e.strerror or e}"]) from None
     except YAMLProblem as e:
         raise error([f"{path}: {e}"]) from None
+    except ValueError as e:  # a path the system refuses, e.g. with a NUL byte in it
+        raise error([f"{str(path)[:200]!r}: cannot read: {e}"]) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
