@@ -24,6 +24,7 @@ from octocosim.grasp.sequence import (
     after_sweep,
     base_sweep_limit,
 )
+from octocosim.run.defaults import chain_defaults
 
 DT = 0.001
 
@@ -59,7 +60,8 @@ def _run(config, n=3, contact_at=None, settle_offset=0.0, sweep_speed=None, unti
 
 
 def _config(**changes):
-    return SequenceConfig(**{"joint_speed": 0.5, "ramp_time": 0.05, "settle_time": 0.1, **changes})
+    return SequenceConfig(**{"joint_speed": 0.5, "ramp_time": 0.05, "settle_time": 0.1, **chain_defaults(3),
+                             **changes})
 
 
 @pytest.mark.parametrize("preload, shift", [(1.0, 0.0), (0.0, -0.004), (0.25, -0.003)])

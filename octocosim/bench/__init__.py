@@ -5,7 +5,7 @@ int`` function: ``arm`` (:mod:`.rnea_timing`), ``hull``
 (:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`), ``run``
 (:mod:`.run_timing`) and ``mujoco`` (:mod:`.mujoco_scene`) print timings as
 ratios against a baseline measured in the same run, because the machines
-they run on are shared and noisy; ``placements`` (:mod:`.placements`) is an
+they run on are shared and noisy; ``placements`` (:mod:`.placement_bench`) is an
 accuracy study over random object placements.
 """
 
@@ -16,7 +16,7 @@ import importlib
 __all__ = ["bench_cli", "BENCHMARKS"]
 
 BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing",
-              "mujoco": "mujoco_scene", "placements": "placements"}
+              "mujoco": "mujoco_scene", "placements": "placement_bench"}
 
 
 def bench_cli(args) -> int:

@@ -110,6 +110,9 @@ class ModelSignal:
         Control period, s.
     feed_forward : bool
         The controller adds the computed torque of the reference.
+    localiser_gain : float, optional
+        Gain (1/s) of a momentum observer run beside the model, whose external torque estimate
+        localises contacts (:meth:`external_torque`); none if not given.
     """
 
     unit = "rad"

@@ -263,16 +263,16 @@ def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float
     friction : float
         Ratio of the tangential to the normal contact force: with `sweep`, the expected one of a
         sliding contact (the prior's mean); without, the prior's spread.
-    friction_sd : float, optional
-        Spread of that ratio about `friction` when the sense of sliding is known (default half of `friction`).
-    allowed : callable, optional
-        ``allowed(points) -> bool array``: where on the links' surfaces a contact may be (e.g. not
-        inside free space the arm swept before).
     s_prior : float, optional
         Position used when it is unobservable (link 1).
     sweep : (int, float), optional
         The joint (1-based) that was sweeping when the contact was met and its
         direction (+1 counter-clockwise): the sense of sliding, which friction opposes.
+    friction_sd : float, optional
+        Spread of that ratio about `friction` when the sense of sliding is known (default half of `friction`).
+    allowed : callable, optional
+        ``allowed(points) -> bool array``: where on the links' surfaces a contact may be (e.g. not
+        inside free space the arm swept before).
 
     Returns
     -------

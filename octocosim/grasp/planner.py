@@ -111,7 +111,20 @@ class KinematicArm:
         return float(np.sum(self.lengths))
 
     def chains(self, base, q: np.ndarray) -> np.ndarray:
-        """Chain points for configurations ``q`` of shape (m, n): ``(m, n + 1, 2)``."""
+        """Chain points (joints and tip) of many configurations at one base pose.
+
+        Parameters
+        ----------
+        base : array
+            Base pose ``(x, y, heading)``.
+        q : array
+            Joint angles, shape ``(m, n)``.
+
+        Returns
+        -------
+        array
+            Shape ``(m, n + 1, 2)``: the base, each joint and the tip.
+        """
         ang = float(base[2]) + np.cumsum(q, axis=-1)
         steps = np.stack([self.lengths * np.cos(ang), self.lengths * np.sin(ang)], axis=-1)
         pts = np.concatenate([np.zeros(q.shape[:-1] + (1, 2)), np.cumsum(steps, axis=-2)], axis=-2)

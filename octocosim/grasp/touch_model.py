@@ -32,8 +32,8 @@ reason (:attr:`TouchModel.dropped`): one deeper inside the free space than
 its uncertainty (the arm was there without touching: a false or
 mislocalised contact), and, with the convex prior, the contacts whose
 half-plane cuts off other contacts by more than ``tolerance`` plus both
-uncertainties (the one in most such conflicts is dropped first, until none
-is left).  ``convex=False`` keeps only the first and third facts:
+uncertainties (the one in most such conflicts is dropped first, the least
+certain of those tied, until none is left).  ``convex=False`` keeps only the first and third facts:
 ``M = conv(p_c) ⊕ extent \\ F``, which free space can carve concave.
 """
 
@@ -134,8 +134,11 @@ def _depth_in(free, pts):
     return out
 
 
-def _conflicts(P, N, U, keep, tolerance):
-    """Greedily drop the contacts whose half-planes cut off other contacts; returns the dropped indices."""
+def _conflicts(P, N, U, keep, tolerance, point_used):
+    """Greedily drop the contacts whose half-planes cut off other contacts; returns the dropped indices.
+
+    Only the points of contacts in `point_used` count as cut off (the others give a half-plane only).
+    """
     dropped = []
     while True:
         idx = np.flatnonzero(keep)
@@ -143,11 +146,13 @@ def _conflicts(P, N, U, keep, tolerance):
             return dropped
         # how far contact j lies outside contact i's half-plane
         D = np.einsum("ijk,ik->ij", P[idx][None, :, :] - P[idx][:, None, :], N[idx])
-        conf = D > tolerance + U[idx][:, None] + U[idx][None, :]
+        conf = (D > tolerance + U[idx][:, None] + U[idx][None, :]) & point_used[idx][None, :]
         count = conf.sum(0) + conf.sum(1)
         if count.max() == 0:
             return dropped
-        worst = idx[int(np.argmax(count))]
+        # the contact in most conflicts goes; of those tied, the least certain
+        tied = np.flatnonzero(count == count.max())
+        worst = idx[tied[int(np.argmax(U[idx][tied]))]]
         keep[worst] = False
         dropped.append(int(worst))
 
@@ -225,7 +230,7 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
     has_normal = np.all(np.isfinite(N), axis=1)
     if convex:
         sub = keep & has_normal
-        for i in _conflicts(P, np.where(has_normal[:, None], N, 0.0), U, sub, tolerance):
+        for i in _conflicts(P, np.where(has_normal[:, None], N, 0.0), U, sub, tolerance, U <= point_uncertainty):
             keep[i] = False
             dropped.append((int(index[i]), "its half-plane cuts off other contacts"))
     Pk, Nk, Uk = P[keep], N[keep], U[keep]

@@ -37,10 +37,37 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LONG_CHAIN", "resolve_defaults"]
+__all__ = ["LONG_CHAIN", "chain_defaults", "resolve_defaults"]
 
 #: Arms with more links than this are "long chains" for the rules above.
 LONG_CHAIN = 6
+
+
+def chain_defaults(n: int) -> dict:
+    """The sequence fields whose ``auto`` value follows from the link count alone.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    dict
+        ``initial_amplitude``, ``hold_preload`` and ``unwind`` for an arm of `n` links.
+
+    Examples
+    --------
+    >>> chain_defaults(4)
+    {'initial_amplitude': 0.3, 'hold_preload': 1.0, 'unwind': 'together'}
+    >>> chain_defaults(30)["unwind"]
+    'reverse'
+    """
+    long_chain = n > LONG_CHAIN
+    return {"initial_amplitude": round(min(0.3, 3.0 / n), 4),
+            "hold_preload": 0.3 if long_chain else 1.0,
+            "unwind": "reverse" if long_chain else "together"}
+
 
 
 def resolve_defaults(scenario, arm) -> tuple:
@@ -82,12 +109,9 @@ def resolve_defaults(scenario, arm) -> tuple:
             out["sequence.tip_speed"] = round(0.5 * float(np.max(arm_parameter(arm, "radius"))) * w1, 5)
         if q.ramp_time == "auto":
             out["sequence.ramp_time"] = round(3.0 / w1, 4)
-    if q.initial_amplitude == "auto":
-        out["sequence.initial_amplitude"] = round(min(0.3, 3.0 / n), 4)
-    if q.hold_preload == "auto":
-        out["sequence.hold_preload"] = 0.3 if long_chain else 1.0
-    if q.unwind == "auto":
-        out["sequence.unwind"] = "reverse" if long_chain else "together"
+    for name, value in chain_defaults(n).items():
+        if getattr(q, name) == "auto":
+            out[f"sequence.{name}"] = value
     if sim.max_time == "auto":
         out["simulation.max_time"] = 300.0 + 10.0 * q.positions * q.attempts_per_position * n
     if not out:

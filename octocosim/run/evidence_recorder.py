@@ -116,6 +116,7 @@ class EvidenceRecorder:
         self._new_attempt = False
         self._bases: list[tuple[float, tuple]] = [(-np.inf, tuple(scene.scenario.base_pose))]
         self.attempt_of: list[tuple[int, int]] = []   # evidence attempt -> (position, attempt), 1-based
+        self.true_poses: list[tuple] = []              # the object's pose at each attempt's end (scoring only)
 
     def set_base(self, t: float, base) -> None:
         """The arm believes its base is at `base` from time `t` on.
@@ -203,6 +204,8 @@ class EvidenceRecorder:
             self._consume_rows()
             if p.event == Event.ATTEMPT_DONE:
                 self.attempt_of.append((seq.position + 1, seq.attempt + 1))
+                # the truth, for scoring the motion estimate only
+                self.true_poses.append(tuple(float(v) for v in p.object_outputs[self.scene.object_layout.pose]))
                 self._new_attempt = True
 
     def _contact(self, d, p, loop) -> None:

@@ -264,7 +264,18 @@ def placement_table(rows: list[dict]) -> list[dict]:
 
 
 def format_placement_table(table: list[dict]) -> str:
-    """The table as fixed-width text (one line per arm, object and method)."""
+    """The table as fixed-width text (one line per arm, object and method).
+
+    Parameters
+    ----------
+    table : list of dict
+        Rows as :func:`placement_table` gives them.
+
+    Returns
+    -------
+    str
+        A header, a rule and one line per row.
+    """
     def f(v, fmt="{:.1f}"):
         return "-" if v is None else fmt.format(v)
 

@@ -1,0 +1,98 @@
+"""Objects nobody placed for the arm (issue 16): the divergent placement, and a short placement study."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octocosim.run.scenario_run import simulate
+from octocosim.studies.placements import (
+    format_placement_table,
+    placement_runs,
+    placement_table,
+    random_placements,
+    run_placements,
+)
+
+from reference import SCENARIOS
+
+#: The square at heading 0.243 rad, its nearest corner 6 mm off the straight 4-link arm, 0.12 m out,
+#: where the paper's inverse convex hull diverged (84.8 ... 151.7 %).
+DIVERGENT = [0.15992, 0.09162, 0.24315]
+
+
+@pytest.fixture(scope="module")
+def divergent_fixed():
+    return simulate(SCENARIOS / "square_4link.yaml", {"object_pose": DIVERGENT, "hull.method": "evidence"})
+
+
+@pytest.fixture(scope="module")
+def divergent_planned():
+    return simulate(SCENARIOS / "square_4link.yaml", {"object_pose": DIVERGENT, "hull.method": "evidence",
+                                                      "sequence.planner": "planned", "sequence.positions": 4,
+                                                      "sequence.attempts_per_position": 2})
+
+
+@pytest.mark.xdist_group("divergent")
+def test_the_divergent_placement_improves_at_the_second_position_on_the_fixed_schedule(divergent_fixed):
+    r = divergent_fixed
+    assert r.status == "completed"
+    errors = r.area_errors
+    first_position = [e for e, a in zip(errors, r.attempts) if a["position"] == 1]
+    second_position = [e for e, a in zip(errors, r.attempts) if a["position"] == 2]
+    assert second_position[0] < first_position[-1]          # it falls when the base moves
+    assert errors[-1] < 25.0
+    ich = [m["area_error_ich_initial"] for m in r.models]
+    assert ich[-1] > 100.0 and errors[-1] < ich[-1] / 4      # the paper's model of the same run diverges
+
+
+@pytest.mark.xdist_group("divergent")
+def test_the_divergent_placement_ends_below_10_percent_with_the_planner(divergent_planned):
+    r = divergent_planned
+    assert r.status == "completed"
+    assert r.area_errors[-1] < 10.0
+    assert len(r.plans) >= 1                                  # the positions after the first were planned
+    steps = np.diff(r.area_errors)
+    assert steps.max() <= 1.0                                 # never more than a point worse for an attempt
+
+
+def test_random_placements_lie_beside_the_arm_and_clear_of_it():
+    from shapely.geometry import LineString
+
+    from octocosim.files.object_file import load_object
+
+    from reference import MODELS
+
+    for name in ("square_200g.yaml", "triangle.yaml", "pentagon.yaml", "circle.yaml", "cuboid.yaml"):
+        spec = load_object(MODELS / name)
+        for pose in random_placements(spec.polygon, 0.4, 0.025, 20, seed=5):
+            poly = spec.polygon(pose)
+            gap = LineString([(0, 0), (0.4, 0)]).distance(poly) - 0.025
+            assert 0.003 - 1e-9 <= gap <= 0.02 + 1e-9
+            assert poly.bounds[1] > 0            # on the counter-clockwise side
+            low = np.asarray(poly.exterior.coords)[np.argmin(np.asarray(poly.exterior.coords)[:, 1])]
+            assert 0.1 - 1e-9 <= low[0] <= 0.3 + 1e-9   # along the middle half of the arm
+
+
+@pytest.mark.xdist_group("placements")
+def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
+    """One placement each of the square and the triangle (seed 2027, not used in tuning), 4-link arm.
+
+    The direction of the goal: on the same runs, the evidence model with the
+    planner ends below the inverse convex hull and below the evidence model
+    on the paper's fixed schedule; no run fails, keeps a false contact or
+    pushes the object 16 mm.
+    """
+    runs = placement_runs(4, ["square", "triangle"], 1, seed=2027)
+    rows = run_placements(runs, tmp_path, workers=1, progress=False)
+    table = placement_table(rows)
+    assert "evidence+planned" in format_placement_table(table)
+    by = {(t["object"], t["method"]): t for t in table}
+    for obj in ("square", "triangle"):
+        planned = by[(obj, "evidence+planned")]["area_error"]["median"]
+        assert planned < by[(obj, "ich+fixed")]["area_error"]["median"]
+        assert planned < by[(obj, "evidence+fixed")]["area_error"]["median"]
+        for method in ("evidence+fixed", "evidence+planned"):
+            assert by[(obj, method)]["not_completed"] == 0
+            assert by[(obj, method)]["false_contacts_kept"] == 0
+            assert by[(obj, method)]["displacement_mm"]["worst"] < 16.0
