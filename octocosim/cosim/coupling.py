@@ -167,7 +167,7 @@ class CoSimulation(CoupledPair):
     def _push_arm_to_object(self):
         self.obj.inputs[self._o_in] = self.arm.outputs[self._a_out]
 
-    def _push_object_to_arm(self, averaged: bool = False):
+    def _push_object_to_arm(self, averaged: bool = False, h: float | None = None):
         self.arm.inputs[self._a_in] = self.obj.outputs[self._o_out]
         if averaged and self.coupling == "impulse":
             n = self._n
@@ -175,7 +175,7 @@ class CoSimulation(CoupledPair):
             delta = now - self._last
             self._last[:] = now
             impulse, moment, weight = (delta[k] for k in self._parts)
-            self.arm.inputs[self._f_in] = impulse * (1.0 / self.h)
+            self.arm.inputs[self._f_in] = impulse * (1.0 / (self.h if h is None else h))
             touched = weight > 1e-12
             if touched.any():
                 point = moment.reshape(n, 2) / np.maximum(weight, 1e-300)[:, None]
@@ -192,30 +192,34 @@ class CoSimulation(CoupledPair):
         tau_cmd : array_like, shape (n_cmd,)
             Motor commands held over the step, N.m.
         """
-        arm, obj, h = self.arm, self.obj, self.h
-        arm.inputs[: self.n_cmd] = tau_cmd
+        self.arm.inputs[: self.n_cmd] = tau_cmd
+        self._advance(self.h)
+        self.t += self.h
+
+    def _advance(self, h: float) -> None:
+        """One coupling step of length `h` in the declared scheme, the commands already in the arm's inputs."""
+        arm, obj = self.arm, self.obj
         if self.mode == "jacobi":
             arm.write_inputs()
             obj.write_inputs()
             arm.do_step(h)
             obj.do_step(h)
             self._push_arm_to_object()
-            self._push_object_to_arm(averaged=True)
+            self._push_object_to_arm(True, h)
         elif self.order[0] == "arm":
             arm.write_inputs()
             arm.do_step(h)
             self._push_arm_to_object()
             obj.write_inputs()
             obj.do_step(h)
-            self._push_object_to_arm(averaged=True)
+            self._push_object_to_arm(True, h)
         else:
             obj.write_inputs()
             obj.do_step(h)
-            self._push_object_to_arm(averaged=True)
+            self._push_object_to_arm(True, h)
             arm.write_inputs()
             arm.do_step(h)
             self._push_arm_to_object()
-        self.t += h
 
     def reset_arm(self, start_values: dict) -> None:
         """Re-initialise the arm (e.g. at a new base position) at the current time.

@@ -70,8 +70,10 @@ class IntegratorsConfig(_Strict):
 class SimulationConfig(_Strict):
     """How the arm and object FMUs are coupled and stepped."""
 
-    mode: Literal["gauss-seidel", "jacobi", "model-exchange", "direct"] = Field(
-        "gauss-seidel", description="coupling: co-simulation Gauss-Seidel or Jacobi, one ODE of ME FMUs, "
+    mode: Literal["gauss-seidel", "jacobi", "error-controlled", "model-exchange", "direct"] = Field(
+        "gauss-seidel", description="coupling: co-simulation Gauss-Seidel or Jacobi at the fixed step, "
+                                    "Gauss-Seidel refined inside the step where its coupling error exceeds "
+                                    "coupling_tolerance ('error-controlled'), one ODE of ME FMUs, "
                                     "or 'direct' (no FMUs: the CasADi models integrated in-process)")
     order: tuple[Literal["arm", "object"], Literal["arm", "object"]] = Field(
         ("arm", "object"), description="Gauss-Seidel order of the two FMUs")
@@ -80,6 +82,15 @@ class SimulationConfig(_Strict):
     max_time: PositiveFloat = Field(600.0, description="simulated time after which the run is stopped, s")
     record_every: PositiveInt = Field(10, description="trajectory.csv keeps every this many steps")
     me_rtol: PositiveFloat = Field(1e-6, lt=1e-2, description="model-exchange mode: solver relative tolerance")
+    coupling_tolerance: PositiveFloat = Field(
+        0.005, lt=1.0, description="error-controlled mode: largest estimated coupling error of a period in "
+                                  "contact, relative to the impulse it exchanges (step doubling)")
+    min_step: Optional[PositiveFloat] = Field(
+        None, description="error-controlled mode: smallest coupling step in contact, s (default step / 64); "
+                          "step / min_step must be a power of two")
+    max_step: Optional[PositiveFloat] = Field(
+        None, description="error-controlled mode: largest coupling step in contact, s (default and at most "
+                          "step / 2); step / max_step must be a power of two")
     loop: Literal["compiled", "python"] = Field(
         "compiled", description="run the control periods between the sequence's events in C ('compiled', "
                                 "co-simulation modes; bit for bit the same run) or all in Python")
@@ -89,7 +100,26 @@ class SimulationConfig(_Strict):
     def _order_distinct(self):
         if self.order[0] == self.order[1]:
             raise ValueError(f"order must name arm and object once each, got {list(self.order)}")
+        for name in ("min_step", "max_step"):
+            value = getattr(self, name)
+            if value is not None:
+                ratio = self.step / value
+                if ratio < 1.0 - 1e-9 or abs(2.0 ** round(math.log2(ratio)) - ratio) > 1e-9 * ratio:
+                    raise ValueError(f"{name} = {value} must be step / 2**k (step = {self.step})")
+        low, high = self.coupling_steps
+        if high > self.step / 2 * (1 + 1e-9):
+            raise ValueError(f"max_step = {self.max_step} must be at most step / 2 = {self.step / 2}")
+        if low > high:
+            raise ValueError(f"min_step = {low} is above max_step = {high}")
         return self
+
+    @property
+    def coupling_steps(self) -> tuple[float, float]:
+        """The error-controlled mode's smallest and largest coupling step in contact, s."""
+        h = self.step
+        low = h / 64 if self.min_step is None else h / 2.0 ** round(math.log2(h / self.min_step))
+        high = h / 2 if self.max_step is None else h / 2.0 ** round(math.log2(h / self.max_step))
+        return low, high
 
 
 class DetectionConfig(_Strict):

@@ -119,7 +119,7 @@ class Fmi2Calls(_Calls):
         """
         return functools.partial(self.dll.fmi2GetReal, self.c, vr, n, values)
 
-    def do_step(self, t: float, h: float) -> int:
+    def do_step(self, t: float, h: float, final: bool = True) -> int:
         """Co-simulation: one step from `t`; returns the status.
 
         Parameters
@@ -128,8 +128,11 @@ class Fmi2Calls(_Calls):
             Current communication point, s.
         h : float
             Communication step, s.
+        final : bool
+            The master will not set the state back before this step's end (``noSetFMUStatePriorToCurrentPoint``);
+            False when the step may be rolled back and redone.
         """
-        return self.dll.fmi2DoStep(self.c, t, h, 1)
+        return self.dll.fmi2DoStep(self.c, t, h, 1 if final else 0)
 
     def reset(self) -> int:
         """Reset the instance to its state after instantiation; returns the status."""
@@ -181,9 +184,18 @@ class Fmi2Calls(_Calls):
         """
         return self.dll.fmi2GetDerivatives(self.c, dx, n)
 
-    def get_state(self):
-        """A copy of the FMU's state, made by the FMU; fmpy raises if the call fails."""
-        return self.fmu.getFMUstate()
+    def get_state(self, reuse=None):
+        """A copy of the FMU's state, made by the FMU; fmpy raises if the call fails.
+
+        Parameters
+        ----------
+        reuse : object, optional
+            A state from an earlier call, overwritten with the current state (no allocation).
+        """
+        if reuse is None:
+            return self.fmu.getFMUstate()
+        self.fmu.fmi2GetFMUstate(self.c, ctypes.byref(reuse))
+        return reuse
 
     def set_state(self, state) -> None:
         """Restore a state from :meth:`get_state`.
@@ -293,7 +305,7 @@ class Fmi3Calls(_Calls):
         """
         return functools.partial(self.dll.fmi3GetFloat64, self.c, vr, n, values, n)
 
-    def do_step(self, t: float, h: float) -> int:
+    def do_step(self, t: float, h: float, final: bool = True) -> int:
         """Co-simulation: one step from `t`; returns the status.
 
         Parameters
@@ -302,8 +314,11 @@ class Fmi3Calls(_Calls):
             Current communication point, s.
         h : float
             Communication step, s.
+        final : bool
+            The master will not set the state back before this step's end (``noSetFMUStatePriorToCurrentPoint``);
+            False when the step may be rolled back and redone.
         """
-        return self.dll.fmi3DoStep(self.c, t, h, True, *self._flag_refs)
+        return self.dll.fmi3DoStep(self.c, t, h, bool(final), *self._flag_refs)
 
     def reset(self) -> int:
         """Reset the instance to its state after instantiation; returns the status."""
@@ -355,9 +370,18 @@ class Fmi3Calls(_Calls):
         """
         return self.dll.fmi3GetContinuousStateDerivatives(self.c, dx, n)
 
-    def get_state(self):
-        """A copy of the FMU's state, made by the FMU; fmpy raises if the call fails."""
-        return self.fmu.getFMUState()
+    def get_state(self, reuse=None):
+        """A copy of the FMU's state, made by the FMU; fmpy raises if the call fails.
+
+        Parameters
+        ----------
+        reuse : object, optional
+            A state from an earlier call, overwritten with the current state (no allocation).
+        """
+        if reuse is None:
+            return self.fmu.getFMUState()
+        self.fmu.fmi3GetFMUState(self.c, ctypes.byref(reuse))
+        return reuse
 
     def set_state(self, state) -> None:
         """Restore a state from :meth:`get_state`.

@@ -92,6 +92,8 @@ class FMUInstance:
         starts = {v.name: v.start for v in self.md.modelVariables}
         self.inputs[:] = [float(starts[n]) if starts[n] is not None else 0.0 for n in inputs]
         self.log: list[str] = []
+        #: a master that may roll a step back and redo it sets this (doStep's noSetFMUStatePriorToCurrentPoint)
+        self.may_redo = False
         self._unzipdir = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix="octocosim-fmu-"))
         self.calls = CALL_TABLES[self.fmi].instantiate(self.md, kind, self._unzipdir, self.label, self._logged)
         self._in_vr = (ctypes.c_uint * len(inputs))(*[self.vr[n] for n in inputs])
@@ -105,6 +107,12 @@ class FMUInstance:
     def _logged(self, status: int, message) -> None:
         text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
         self.log = self.log[-19:] + [f"[{STATUS_NAMES.get(status, status)}] {text}"]
+
+    @property
+    def can_roll_back(self) -> bool:
+        """The FMU can get and set its state (``canGetAndSetFMUstate``)."""
+        caps = self.md.coSimulation if self.kind == "cs" else self.md.modelExchange
+        return bool(getattr(caps, "canGetAndSetFMUstate", False))
 
     @property
     def dll(self):
@@ -221,7 +229,7 @@ class FMUInstance:
         h : float
             Communication step, s.
         """
-        st = self.calls.do_step(self.t, h)
+        st = self.calls.do_step(self.t, h) if not self.may_redo else self.calls.do_step(self.t, h, False)
         if st > 1:
             self.check(st, f"doStep({self.t:.4f}, {h:g})")
         self.t += h
@@ -278,9 +286,15 @@ class FMUInstance:
         self.check(self.calls.get_derivatives(self._pointer(dx), len(dx)), "getting derivatives")
 
     # -- rollback ---------------------------------------------------------------
-    def get_state(self):
-        """Save the FMU state with the time; pass the result to :meth:`set_state`."""
-        return self.calls.get_state(), self.t
+    def get_state(self, reuse=None):
+        """Save the FMU state with the time; pass the result to :meth:`set_state`.
+
+        Parameters
+        ----------
+        reuse : tuple, optional
+            A state from an earlier call, overwritten (the FMU copies into the same memory).
+        """
+        return self.calls.get_state(None if reuse is None else reuse[0]), self.t
 
     def set_state(self, state) -> None:
         """Restore a state from :meth:`get_state`; the next step repeats bit for bit.

@@ -56,7 +56,7 @@ class Scene:
         self.object_layout = ObjectLayout.of(self.object_model)
         self.h = sc.simulation.step
         # the co-simulation FMUs take their embedded integrators' settings as start values
-        self._cosim = sc.simulation.mode in ("gauss-seidel", "jacobi")
+        self._cosim = sc.simulation.mode in ("gauss-seidel", "jacobi", "error-controlled")
 
     # -- start values -------------------------------------------------------------
     def arm_start(self, base_pose, q0) -> dict:
@@ -144,6 +144,12 @@ class Scene:
             raise
         if kind == "me":
             return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol, compiled=s.loop == "compiled")
+        if s.mode == "error-controlled":
+            from ..cosim.error_control import ErrorControlledCoSimulation
+
+            low, high = s.coupling_steps
+            return ErrorControlledCoSimulation(arm, obj, self.h, self.n, order=s.order, tolerance=s.coupling_tolerance,
+                                               min_step=low, max_step=high)
         return CoSimulation(arm, obj, self.h, self.n, mode=s.mode, order=s.order)
 
     @staticmethod
@@ -155,6 +161,9 @@ class Scene:
         sim : CoSimulation, ModelExchangeSimulation or DirectSimulation
             A simulation made by :meth:`simulation`.
         """
+        release = getattr(sim, "release", None)
+        if release is not None:
+            release()
         for inst in (getattr(sim, "arm", None), getattr(sim, "obj", None)):
             if inst is not None:
                 inst.free()
