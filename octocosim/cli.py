@@ -145,11 +145,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_schema)
 
     s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside)")
-    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "all"])
+    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "impacts", "all"])
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.add_argument("--scenario", default=None, help="bench run: the scenario file (default square_4link)")
     s.add_argument("--modes", default=None, type=lambda v: v.split(","), metavar="MODE[,MODE]",
-                   help="bench run: simulation modes to time (default gauss-seidel,jacobi,direct)")
+                   help="bench run/impacts: simulation modes to time and compare (default gauss-seidel,jacobi,"
+                        "error-controlled,model-exchange)")
     s.set_defaults(func=_cmd_bench)
     return p
 

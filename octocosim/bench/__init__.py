@@ -2,8 +2,9 @@
 
 Each benchmark is a module of this package with a ``run(quick: bool) ->
 int`` function: ``arm`` (:mod:`.rnea_timing`), ``hull``
-(:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`) and ``run``
-(:mod:`.run_timing`).  Benchmarks print timings as ratios
+(:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`), ``run``
+(:mod:`.run_timing`) and ``impacts`` (:mod:`.impact_accuracy`: the couplings
+against model exchange at every impact; ``run`` prints it too).  Benchmarks print timings as ratios
 against a baseline measured in the same run, because the machines they run
 on are shared and noisy.
 """
@@ -15,7 +16,7 @@ import importlib
 __all__ = ["bench_cli", "BENCHMARKS"]
 
 BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing",
-              "mujoco": "mujoco_scene"}
+              "mujoco": "mujoco_scene", "impacts": "impact_accuracy"}
 
 
 def bench_cli(args) -> int:
@@ -33,6 +34,6 @@ def bench_cli(args) -> int:
         mod = importlib.import_module(f"{__name__}.{BENCHMARKS[name]}")
         print(f"== benchmark: {name} ==", flush=True)
         extra = ({"scenario": getattr(args, "scenario", None), "modes": getattr(args, "modes", None)}
-                 if name == "run" else {})
+                 if name in ("run", "impacts") else {})
         status |= int(mod.run(quick=args.quick, **extra) or 0)
     return status

@@ -27,7 +27,8 @@ from pathlib import Path
 __all__ = ["run", "run_in_process"]
 
 _ROOT = Path(__file__).resolve().parents[2]
-_SCENARIOS = {4: _ROOT / "scenarios" / "square_4link.yaml", 30: _ROOT / "scenarios" / "cuboid_30link.yaml"}
+#: The scenarios timed, by link count.
+SCENARIOS = {4: _ROOT / "scenarios" / "square_4link.yaml", 30: _ROOT / "scenarios" / "cuboid_30link.yaml"}
 
 
 def run_in_process(scenario, overrides: dict | None = None, quick: bool = False) -> dict:
@@ -75,15 +76,18 @@ def run(quick: bool = False, scenario=None, modes=None) -> int:
     scenario : path-like, optional
         Only this scenario (then no MuJoCo rows for the other link count).
     modes : list of str, optional
-        ``simulation.mode`` values to time for each scenario (default gauss-seidel only).
+        ``simulation.mode`` values to time for each scenario (default gauss-seidel, jacobi,
+        error-controlled and model-exchange); the co-simulation modes are also compared with model
+        exchange at every impact (:mod:`octocosim.bench.impact_accuracy`).
     """
+    from .impact_accuracy import measure, summary_lines
     from .mujoco_scene import baseline_rows
 
-    scenarios = {None: Path(scenario)} if scenario else _SCENARIOS
-    modes = list(modes or ["gauss-seidel"])
-    print(f"{'scenario':<16} {'mode':<13} {'sim s':>7} {'wall s':>7} {'RTF':>6} {'peak MB':>8} {'error %':>8} "
-          f"| us per period: {'arm':>6} {'object':>6} {'coupl':>6} {'ctrl':>6} {'detect':>6} {'record':>6} "
-          f"{'rest':>7}")
+    scenarios = {None: Path(scenario)} if scenario else SCENARIOS
+    modes = list(modes or ["gauss-seidel", "jacobi", "error-controlled", "model-exchange"])
+    print(f"{'scenario':<16} {'mode':<16} {'sim s':>7} {'wall s':>7} {'cpu s':>7} {'RTF':>6} {'/ GS':>5} "
+          f"{'peak MB':>8} {'error %':>8} | us per period: {'arm':>6} {'object':>6} {'coupl':>6} {'ctrl':>6} "
+          f"{'detect':>6} {'record':>6} {'rest':>7}")
     ours = {}
     for n, path in scenarios.items():
         run_in_process(path, quick=True)  # warm the caches: FMU builds, compiled functions
@@ -91,9 +95,22 @@ def run(quick: bool = False, scenario=None, modes=None) -> int:
             s = run_in_process(path, {"simulation.mode": mode}, quick=quick)
             ours[(n, mode)] = s
             err = s.get("area_error")
-            print(f"{path.stem:<16} {mode:<13} {s['simulated_time_s']:>7.1f} {s['wall_time_s']:>7.1f} "
-                  f"{s['real_time_factor']:>6.1f} {s.get('peak_memory_mb') or float('nan'):>8.0f} "
-                  f"{'-' if err is None else f'{err:.2f}':>8} | {'':15}{_split(s)}", flush=True)
+            base = ours.get((n, "gauss-seidel"))
+            ratio = f"{s['wall_time_s'] / base['wall_time_s']:5.2f}" if base else "-"
+            print(f"{path.stem:<16} {mode:<16} {s['simulated_time_s']:>7.1f} {s['wall_time_s']:>7.1f} "
+                  f"{s.get('cpu_time_s') or float('nan'):>7.1f} {s['real_time_factor']:>6.1f} {ratio:>5} "
+                  f"{s.get('peak_memory_mb') or float('nan'):>8.0f} {'-' if err is None else f'{err:.2f}':>8} | "
+                  f"{'':15}{_split(s)}", flush=True)
+    compared = [m for m in modes if m in ("gauss-seidel", "jacobi", "error-controlled")]
+    for n, path in scenarios.items():
+        if not compared:
+            break
+        rows = measure(path, compared, {"sequence.positions": 1, "sequence.attempts_per_position": 1} if quick
+                       else None)
+        print(f"-- {path.stem}: impulse the object receives at each impact, against model exchange "
+              f"(open-loop replays)", flush=True)
+        for line in summary_lines(rows, compared):
+            print(line, flush=True)
     try:
         rows = baseline_rows(quick)
     except ImportError:

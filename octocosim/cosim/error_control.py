@@ -57,10 +57,13 @@ import numpy as np
 from ..fmu.instance import FMUInstance
 from .coupling import CoSimulation
 
-__all__ = ["ErrorControlledCoSimulation", "FLOOR"]
+__all__ = ["ErrorControlledCoSimulation", "FLOOR", "CHECK"]
 
 #: A contact's largest force times the period, times this, is the least size an error is measured against.
 FLOOR = 0.1
+#: A settled contact is estimated again by step doubling at least every this many periods.
+CHECK = 32
+FREE, REFINING, SETTLED = 0, 1, 2  # what the coupling is doing
 
 
 def _norm(x: np.ndarray) -> float:
@@ -94,17 +97,18 @@ class ErrorControlledCoSimulation(CoSimulation):
     tolerance : float
         Largest estimated coupling error of a refined period, relative to the impulse it exchanges.
     min_step, max_step : float, optional
-        Smallest and largest coupling step of a refined period, s; ``h / min_step`` and ``h / max_step``
-        are powers of two, ``max_step <= h / 2`` (default ``h / 64`` and ``h / 2``).
+        Smallest and largest coupling step in contact, s; ``h / min_step`` and ``h / max_step`` are powers
+        of two (default ``h / 64`` and ``h``).
     """
 
     def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int, order=("arm", "object"),
                  tolerance: float = 0.005, min_step: float | None = None, max_step: float | None = None):
         super().__init__(arm, obj, h, n_cmd, mode="gauss-seidel", order=order, coupling="impulse")
         self.tolerance = float(tolerance)
-        # a refined period's kept run takes 2 n steps of h / (2 n): n_min <= n and 2 n <= n_max
+        self.floor = FLOOR
+        # the coarse run of a refined period takes n steps of h / n, its finer run 2 n: n_min <= n, 2 n <= n_max
         self.n_max = int(round(h / (h / 64 if min_step is None else min_step)))
-        self.n_min = max(1, int(round(h / (2 * (h / 2 if max_step is None else max_step)))))
+        self.n_min = int(round(h / (h if max_step is None else max_step)))
         self.rollback = arm.can_roll_back and obj.can_roll_back
         if not self.rollback:
             warnings.warn(f"error-controlled coupling: {arm.label if not arm.can_roll_back else obj.label} cannot "
@@ -113,28 +117,30 @@ class ErrorControlledCoSimulation(CoSimulation):
         n = self._n
         self._force, self._weight = self._parts[0], self._parts[2]
         self._f_out = np.array([obj.output_names.index(f"f_contact[{i}].{a}") for i in range(1, n + 1) for a in "xy"])
-        # buffers (the compiled loop works in them too): the arm's outputs one coupling step ago and at the
-        # period's start, the snapshot's inputs and impulses
+        # buffers (the compiled loop works in them too): the arm's outputs one coupling step ago, now and at the
+        # snapshot; the snapshot's inputs and impulses; the impulses of the last two periods; the touching links
         self._prev = arm.outputs[self._a_out].copy()
         self._y0, self._saved_prev = self._prev.copy(), self._prev.copy()
         self._kept = (arm.inputs.copy(), obj.inputs.copy(), self._last.copy())
+        self._history, self._links = np.zeros((2, 2 * n)), np.zeros(n)
         self._states = (arm.get_state(), obj.get_state()) if self.rollback else None
-        self.rejected = self.refined_periods = self.substeps = 0
+        self.rejected = self.refined_periods = self.settled_periods = self.substeps = 0
         self.smallest = self.h
         self.error_sum = self.impulse_sum = 0.0
         self._forget_contact()
 
     def _forget_contact(self) -> None:
-        self._active = False
+        self._mode = FREE
         self._steps = self._steps_start = self.n_min  # steps of the coarse run: this period's, a contact's first
         self._scale = 0.0  # the contact's largest mean force, N
+        self._known = self._settled_for = 0  # periods in the history; settled periods since the last estimate
         self._prev[:] = self.arm.outputs[self._a_out]
         self._h_prev = self._saved_h_prev = self.h
 
     def statistics(self) -> dict:
-        """Refined periods, coupling steps, rejected runs, smallest step (s) and estimated error (relative, N.s)."""
-        return {"refined_periods": self.refined_periods, "coupling_steps": self.substeps,
-                "rejected_steps": self.rejected, "smallest_step_s": self.smallest,
+        """Periods refined and settled, coupling steps, rejected runs, smallest step (s), estimated error."""
+        return {"refined_periods": self.refined_periods, "settled_periods": self.settled_periods,
+                "coupling_steps": self.substeps, "rejected_steps": self.rejected, "smallest_step_s": self.smallest,
                 "coupling_error_estimate": self.error_sum / self.impulse_sum if self.impulse_sum else 0.0,
                 "coupling_error_estimate_ns": self.error_sum}
 
@@ -153,9 +159,6 @@ class ErrorControlledCoSimulation(CoSimulation):
             now[:] = kept
         self._prev[:] = self._saved_prev
         self._h_prev = self._saved_h_prev
-
-    def _exchanged(self, before: np.ndarray) -> bool:
-        return bool(np.any(self._impulses()[self._weight] - before[self._weight] > 1e-12))
 
     def _impulses(self) -> np.ndarray:
         return self.obj.outputs[self._imp]
@@ -176,36 +179,67 @@ class ErrorControlledCoSimulation(CoSimulation):
             self.t += H
             return
         self._save()
-        onset = not self._active
-        if onset:
+        coarse = None
+        if self._mode == FREE:
             self._y0[:] = self.arm.outputs[self._a_out]
             before = self._impulses().copy()
             self._advance(H)
-            if not self._exchanged(before):
+            if not np.any(self._impulses()[self._weight] - before[self._weight] > 1e-12):
                 self._prev[:] = self._y0
                 self._h_prev = H
                 self.t += H
                 return
             self._scale = _norm(self._impulses()[self._force] - before[self._force]) / H
             self._restore()
-            self._active = True
-            self._steps = self._steps_start
+            self._steps, self._known = self._steps_start, 0
+        elif self._mode == SETTLED:
+            coarse = self._run(self.n_min)
+            if not coarse[2] or self._smooth(*coarse):
+                self._settled(coarse)
+                self.t += H
+                return
+            self._restore()
+            self._steps = self.n_min
+        onset = self._mode == FREE
+        self._mode = REFINING
         self.refined_periods += 1
-        if not self._refine(onset):
-            self._active = False
+        if not self._refine(onset, coarse):
+            self._mode = FREE
             self._push_arm_to_object()
         self.t += H
 
-    def _refine(self, onset: bool) -> bool:
+    def _smooth(self, impulse, force, touching, links) -> bool:
+        """A settled period keeps its one run if the same links touch and its impulse follows the last two
+        periods' in a straight line, to the tolerance (and for at most CHECK periods)."""
+        if self._settled_for >= CHECK or self._known < 2 or np.any(links != self._links):
+            return False
+        bend = _norm(impulse - 2.0 * self._history[0] + self._history[1])
+        return bend <= self.tolerance * max(_norm(impulse), self.floor * self._scale * self.h)
+
+    def _settled(self, run) -> None:
+        self.settled_periods += 1
+        self._settled_for += 1
+        self._remember(run[0], run[3])
+        if not run[2]:
+            self._mode = FREE
+            self._push_arm_to_object()
+
+    def _remember(self, impulse, links) -> None:
+        self._history[1] = self._history[0]
+        self._history[0] = impulse
+        self._links[:] = links
+        self._known = min(2, self._known + 1)
+
+    def _refine(self, onset: bool, coarse=None) -> bool:
         """Step doubling over the period until the finer run is within tolerance; False once contact is over."""
         n = self._steps
-        coarse_impulse, coarse_force, _ = self._run(n)
+        coarse_impulse, coarse_force = (coarse or self._run(n))[:2]
         while True:
             self._restore()
-            impulse, force, touching = self._run(2 * n)
+            impulse, force, touching, links = self._run(2 * n)
             size_i, size_f = _norm(impulse), _norm(force)
             self._scale = max(self._scale, max(size_i, size_f) / self.h)
-            floor = FLOOR * self._scale * self.h
+            floor = self.floor * self._scale * self.h
             err_i, err_f = _norm(coarse_impulse - impulse) / 3.0, _norm(coarse_force - force) / 3.0
             # the estimated errors as fractions of what the tolerance allows
             ratio = max(_fraction(err_i, max(size_i, floor)), _fraction(err_f, max(size_f, floor))) / self.tolerance
@@ -216,14 +250,19 @@ class ErrorControlledCoSimulation(CoSimulation):
         self.smallest = min(self.smallest, self.h / (2 * n))
         self.error_sum += max(err_i, err_f)
         self.impulse_sum += size_i
+        self._remember(impulse, links)
         if onset:
             self._steps_start = n
-        self._steps = max(self.n_min, n // 2) if 8.0 * ratio <= 1.0 else n
+        if 8.0 * ratio <= 1.0:
+            if n == self.n_min:  # the coarse run alone is within tolerance: settled
+                self._mode, self._settled_for = SETTLED, 0
+            n = max(self.n_min, n // 2)
+        self._steps = n
         return touching
 
     def _run(self, n: int):
         """The period in `n` coupling steps: the object's impulses over it, its end force (times the
-        period) and whether the contact went on."""
+        period), whether the contact went on, and which links took an impulse."""
         before = self._impulses().copy()
         h = self.h / n
         for _ in range(n):
@@ -233,8 +272,9 @@ class ErrorControlledCoSimulation(CoSimulation):
         self.obj.write_inputs()
         self.obj.read_outputs()
         end = self.obj.outputs[self._f_out]
-        touching = self._exchanged(before) or bool(np.any(end != 0.0))
-        return self._impulses()[self._force] - before[self._force], end * self.h, touching
+        links = self._impulses()[self._weight] - before[self._weight] > 1e-12
+        touching = bool(np.any(links)) or bool(np.any(end != 0.0))
+        return self._impulses()[self._force] - before[self._force], end * self.h, touching, links.astype(float)
 
     def _sub(self, h: float) -> None:
         """One coupling step of `h`: the object fed the arm's extrapolated outputs, then the arm its mean force."""

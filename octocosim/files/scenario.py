@@ -89,8 +89,8 @@ class SimulationConfig(_Strict):
         None, description="error-controlled mode: smallest coupling step in contact, s (default step / 64); "
                           "step / min_step must be a power of two")
     max_step: Optional[PositiveFloat] = Field(
-        None, description="error-controlled mode: largest coupling step in contact, s (default and at most "
-                          "step / 2); step / max_step must be a power of two")
+        None, description="error-controlled mode: largest coupling step in contact, s (default step); "
+                          "step / max_step must be a power of two")
     loop: Literal["compiled", "python"] = Field(
         "compiled", description="run the control periods between the sequence's events in C ('compiled', "
                                 "co-simulation modes; bit for bit the same run) or all in Python")
@@ -107,8 +107,6 @@ class SimulationConfig(_Strict):
                 if ratio < 1.0 - 1e-9 or abs(2.0 ** round(math.log2(ratio)) - ratio) > 1e-9 * ratio:
                     raise ValueError(f"{name} = {value} must be step / 2**k (step = {self.step})")
         low, high = self.coupling_steps
-        if high > self.step / 2 * (1 + 1e-9):
-            raise ValueError(f"max_step = {self.max_step} must be at most step / 2 = {self.step / 2}")
         if low > high:
             raise ValueError(f"min_step = {low} is above max_step = {high}")
         return self
@@ -118,7 +116,7 @@ class SimulationConfig(_Strict):
         """The error-controlled mode's smallest and largest coupling step in contact, s."""
         h = self.step
         low = h / 64 if self.min_step is None else h / 2.0 ** round(math.log2(h / self.min_step))
-        high = h / 2 if self.max_step is None else h / 2.0 ** round(math.log2(h / self.max_step))
+        high = h if self.max_step is None else h / 2.0 ** round(math.log2(h / self.max_step))
         return low, high
 
 

@@ -167,10 +167,12 @@ def summary_of(result, scores: dict) -> dict:
         "calibrated_joints": None if cal is None else int(cal.joints_reached),
         "simulated_time_s": result.sim_time,
         "wall_time_s": result.wall_time,
+        "cpu_time_s": result.cpu_time,
         "real_time_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
         "peak_memory_mb": _peak_memory_mb(),
         "profile_us_per_period": _per_period(result.profile),
         "mode": sc.simulation.mode,
+        "coupling": result.coupling or None,
         "fmi_version": sc.simulation.fmi_version,
         "base_poses": [list(b) for b in result.base_poses],
     }

@@ -65,7 +65,65 @@ class _State(ctypes.Structure):
                 + _fields("truth_t, truth_marks, truth_flags, loaded_torque", _P) + [("worst_on", _LL)]
                 + _fields("worst, reached", _P) + _fields("err_kind, err_fmu, err_index, err_status", _LL)
                 + [("err_t", _D)] + _fields("periods, have_errors, timing", _LL)
-                + _fields("t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record", _D))
+                + _fields("t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record", _D) + [("ec", _P)])
+
+
+class _Ec(ctypes.Structure):
+    """Mirror of ``struct seg_ec`` in c/error_control.h (every field 8 bytes, so no padding)."""
+
+    _fields_ = ([("on", _LL), ("get_state", _P * 2), ("set_state", _P * 2), ("state", _P * 2), ("saved_t", _D * 2)]
+                + _fields("n_min, n_max, check, mode, steps, steps_start, known, settled_for", _LL)
+                + _fields("rejected, refined, settled, substeps", _LL)
+                + _fields("tol, floor, scale, h_prev, saved_h_prev, smallest, error_sum, impulse_sum", _D)
+                + _fields("f_out, prev, saved_prev, y0, kept_arm_in, kept_obj_in, kept_last, history, links, "
+                          "before, coarse_i, coarse_f, imp, force, run_links", _P))
+
+
+#: The error-controlled coupling's scalars, as (field of _Ec, attribute of ErrorControlledCoSimulation).
+_EC_SCALARS = [("mode", "_mode"), ("steps", "_steps"), ("steps_start", "_steps_start"), ("known", "_known"),
+               ("settled_for", "_settled_for"), ("rejected", "rejected"), ("refined", "refined_periods"),
+               ("settled", "settled_periods"), ("substeps", "substeps"), ("scale", "_scale"), ("h_prev", "_h_prev"),
+               ("saved_h_prev", "_saved_h_prev"), ("smallest", "smallest"), ("error_sum", "error_sum"),
+               ("impulse_sum", "impulse_sum")]
+
+
+def _ec_face(sim, keep: list) -> _Ec:
+    """The C view of an :class:`~octocosim.cosim.error_control.ErrorControlledCoSimulation` (its buffers)."""
+    from ..cosim.error_control import CHECK, FLOOR
+
+    e = _Ec()
+    e.on, e.n_min, e.n_max, e.check, e.tol, e.floor = 1, sim.n_min, sim.n_max, CHECK, sim.tolerance, FLOOR
+    for w, inst in enumerate((sim.arm, sim.obj)):
+        v = "fmi2" if inst.fmi == 2 else "fmi3"
+        fmu_state = "FMUstate" if inst.fmi == 2 else "FMUState"
+        e.get_state[w] = ctypes.cast(getattr(inst.dll, f"{v}Get{fmu_state}"), _P).value
+        e.set_state[w] = ctypes.cast(getattr(inst.dll, f"{v}Set{fmu_state}"), _P).value
+    n2 = 2 * sim._n
+    work = [np.zeros(5 * sim._n)] + [np.zeros(n2) for _ in range(4)] + [np.zeros(sim._n)]
+    f_out = indices(sim._f_out, len(sim.obj.outputs))
+    keep += [f_out] + work
+    e.f_out = _ptr(f_out)
+    e.prev, e.saved_prev, e.y0 = _ptr(sim._prev), _ptr(sim._saved_prev), _ptr(sim._y0)
+    e.kept_arm_in, e.kept_obj_in, e.kept_last = (_ptr(a) for a in sim._kept)
+    e.history, e.links = _ptr(sim._history), _ptr(sim._links)
+    e.before, e.coarse_i, e.coarse_f, e.imp, e.force, e.run_links = (_ptr(a) for a in work)
+    return e
+
+
+def _ec_to_c(sim, e: _Ec) -> None:
+    for field, attr in _EC_SCALARS:
+        setattr(e, field, getattr(sim, attr))
+    for w in range(2):
+        handle, t = sim._states[w]
+        e.state[w], e.saved_t[w] = handle.value, t
+
+
+def _ec_from_c(sim, e: _Ec) -> None:
+    for field, attr in _EC_SCALARS:
+        setattr(sim, attr, type(getattr(sim, attr))(getattr(e, field)))
+    for w in range(2):
+        sim._states[w][0].value = e.state[w]
+    sim._states = tuple((sim._states[w][0], e.saved_t[w]) for w in range(2))
 
 #: The parts of a period the compiled loop times when profiling.
 PARTS = ("t_arm", "t_obj", "t_coupling", "t_ctrl", "t_signal", "t_record")
@@ -73,7 +131,7 @@ PARTS = ("t_arm", "t_obj", "t_coupling", "t_ctrl", "t_signal", "t_record")
 
 BOUNDARY, MEASURED, TIME_LIMIT, BUFFER_FULL, ERROR = range(5)
 _MOVES = {Phase.SWEEP: 1, Phase.SETTLE: 2, Phase.STRAIGHTEN: 3, Phase.UNWIND: 3}
-_STATUS_WHAT = {3: "setting inputs", 5: "getting outputs"}
+_STATUS_WHAT = {3: "setting inputs", 5: "getting outputs", 12: "getting the FMU state", 13: "setting the FMU state"}
 
 
 def segment_library():
@@ -102,11 +160,13 @@ def compiled_segments(loop, profile: bool = False):
     """
     from ..controller.impedance import JointImpedanceController
     from ..cosim.coupling import CoSimulation
+    from ..cosim.error_control import ErrorControlledCoSimulation
     from ..grasp.detection import ModelSignal, ObserverSignal
     from .observers import GroundTruthRecorder, TrajectoryRecorder, WorstFreeMotionError
 
     compiled = (TrajectoryRecorder, GroundTruthRecorder, WorstFreeMotionError)
-    if not (type(loop.sim) is CoSimulation and type(loop.controller) is JointImpedanceController
+    if not (type(loop.sim) in (CoSimulation, ErrorControlledCoSimulation)
+            and type(loop.controller) is JointImpedanceController
             and type(loop.signal) in (ModelSignal, ObserverSignal)
             and all(isinstance(o, compiled) or getattr(o, "acts_on_events_only", False) for o in loop.observers)):
         return None
@@ -146,6 +206,8 @@ class CompiledSegments:
                                               (sim._imp, sim._f_in, sim._p_in, sim._p_out))
             s.last = _ptr(sim._last)
             s.delta = _ptr(self._array(np.zeros(5 * s.nl)))
+        self._ec = _ec_face(sim, self._keep) if getattr(sim, "rollback", False) else None
+        s.ec = ctypes.addressof(self._ec) if self._ec is not None else 0
         s.q_at, s.qd_at, s.tau_at, s.pts_at = lay.q.start, lay.qd.start, lay.tau.start, lay.points.start
         ctrl = loop.controller
         s.ctrl = _Fn(*ctrl._f.native())
@@ -238,6 +300,8 @@ class CompiledSegments:
         sim, seq, m = loop.sim, loop.sequence, loop.sequence._move
         s.t, s.t_max = sim.t, t_max
         s.arm, s.obj = fmu_face(sim.arm), fmu_face(sim.obj)
+        if self._ec is not None:
+            _ec_to_c(sim, self._ec)
         s.kind, s.t0, s.duration = _MOVES[m.kind], m.t0, m.duration
         s.joint, s.direction = m.joint, m.direction
         s.q_ref, s.qd_ref, s.qdd_ref = _ptr(seq.q_ref), _ptr(seq.qd_ref), _ptr(seq.qdd_ref)
@@ -274,6 +338,8 @@ class CompiledSegments:
         s, loop = self.state, self.loop
         sim = loop.sim
         sim.t, sim.arm.t, sim.obj.t = s.t, s.arm.t, s.obj.t
+        if self._ec is not None:
+            _ec_from_c(sim, self._ec)
         m = loop.sequence._move
         if m.kind == Phase.SWEEP:
             det = loop.sequence.detector
@@ -333,7 +399,7 @@ class CompiledSegments:
         if k == 2:
             return FMUError(f"{inst.label}: output {inst.output_names[s.err_index]} is "
                             f"{inst.outputs[s.err_index]} at t={inst.t:.4f} s")
-        if k in (3, 4, 5):
+        if k in (3, 4, 5, 12, 13):
             what = _STATUS_WHAT.get(k) or f"doStep({inst.t:.4f}, {s.h:g})"
             try:
                 inst.check(int(s.err_status), what)

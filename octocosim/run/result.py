@@ -43,10 +43,15 @@ class RunResult:
         The object's pose at the end.
     true_initial : shapely.Polygon or None
         The object at its initial pose.
-    sim_time, wall_time : float
-        Simulated and wall-clock time, s.
+    sim_time, wall_time, cpu_time : float
+        Simulated, wall-clock and this process's CPU time, s.
     profile : dict
         With profiling on: seconds spent in each part of the compiled control periods.
+    coupling : dict
+        The error-controlled coupling's statistics (``simulation.mode: error-controlled``):
+        ``refined_periods``, ``coupling_steps``, ``rejected_steps``, ``smallest_step_s``,
+        ``coupling_error_estimate`` (the estimated errors of the refined periods over the impulse they
+        exchanged) and ``coupling_error_estimate_ns`` (their sum, N.s); empty in the other modes.
     """
 
     scenario: object
@@ -67,7 +72,9 @@ class RunResult:
     true_initial: Optional[object] = None
     sim_time: float = 0.0
     wall_time: float = 0.0
+    cpu_time: float = 0.0
     profile: dict = field(default_factory=dict)
+    coupling: dict = field(default_factory=dict)
 
     @property
     def models(self) -> list[dict]:

@@ -72,7 +72,7 @@ class ScenarioRun:
         """Run the whole scenario; failures are recorded in the result, not raised."""
         sc, scene = self.scenario, self.scene
         result = RunResult(sc, scene.n, true_initial=scene.object_spec.polygon(sc.object_pose))
-        t_wall = time.perf_counter()
+        t_wall, t_cpu = time.perf_counter(), time.process_time()
         sim = seq = loop = None
         try:
             result.calibration = cal = self.calibrate()
@@ -98,10 +98,12 @@ class ScenarioRun:
             result.stopped = {**self._where(sim, seq), "reason": "interrupted by the user (Ctrl-C)"}
         finally:
             result.wall_time = time.perf_counter() - t_wall
+            result.cpu_time = time.process_time() - t_cpu
             result.sim_time = sim.t if sim is not None else 0.0
             result.final_object_pose = (tuple(float(v) for v in sim.object_outputs[scene.object_layout.pose])
                                         if sim is not None else tuple(sc.object_pose))
             if sim is not None:
+                result.coupling = sim.statistics() if hasattr(sim, "statistics") else {}
                 scene.free(sim)
             if loop is not None:
                 result.profile = loop.profile()

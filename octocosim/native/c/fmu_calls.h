@@ -21,7 +21,7 @@ typedef int (*fmi3_do_step)(void *c, double t, double h, bool no_set, bool *even
 
 /* error kinds (for Python's message) */
 enum { ERR_NONE = 0, ERR_INPUT_NONFINITE = 1, ERR_OUTPUT_NONFINITE = 2, ERR_STATUS_SET = 3, ERR_STATUS_STEP = 4,
-       ERR_STATUS_GET = 5, ERR_CASADI = 6 };
+       ERR_STATUS_GET = 5, ERR_CASADI = 6, ERR_STATUS_GET_STATE = 12, ERR_STATUS_SET_STATE = 13 };
 
 typedef struct {
     void *comp;
@@ -73,14 +73,15 @@ static int fmu_read(seg_error *e, seg_fmu *f, int which) {
     return 0;
 }
 
-static int fmu_step(seg_error *e, seg_fmu *f, int which, double h) {
+/* doStep; `final` is noSetFMUStatePriorToCurrentPoint (0 when the master may set the state back and redo it) */
+static int fmu_step_flag(seg_error *e, seg_fmu *f, int which, double h, int final) {
     int st;
     if (f->fmi == 2) {
-        st = ((fmi2_do_step)f->do_step)(f->comp, f->t, h, 1);
+        st = ((fmi2_do_step)f->do_step)(f->comp, f->t, h, final ? 1 : 0);
     } else {
         bool ev = false, term = false, early = false;
         double last = 0.0;
-        st = ((fmi3_do_step)f->do_step)(f->comp, f->t, h, true, &ev, &term, &early, &last);
+        st = ((fmi3_do_step)f->do_step)(f->comp, f->t, h, final ? true : false, &ev, &term, &early, &last);
     }
     if (st > 1) {
         e->kind = ERR_STATUS_STEP; e->fmu = which; e->status = st; e->t = f->t;
@@ -89,5 +90,7 @@ static int fmu_step(seg_error *e, seg_fmu *f, int which, double h) {
     f->t += h;
     return fmu_read(e, f, which);
 }
+
+static int fmu_step(seg_error *e, seg_fmu *f, int which, double h) { return fmu_step_flag(e, f, which, h, 1); }
 
 #endif

@@ -28,6 +28,8 @@ typedef struct {
     const void *mem;
 } seg_fn;
 
+typedef struct seg_ec seg_ec; /* the error-controlled coupling's state: error_control.h */
+
 typedef struct {
     /* sizes and settings */
     long long n, mode, n_cmd, impulse, nl;
@@ -86,6 +88,8 @@ typedef struct {
     /* profiling (when timing is non-zero): seconds spent in each part, accumulated */
     long long timing;
     double t_arm, t_obj, t_coupling, t_ctrl, t_signal, t_record;
+    /* the error-controlled coupling (NULL: fixed steps) */
+    seg_ec *ec;
 } seg_state;
 
 static double now(const seg_state *s) {
@@ -101,13 +105,14 @@ static void push_arm_to_object(seg_state *s) {
     for (k = 0; k < s->n_ao; k++) s->obj.in[s->o_in[k]] = s->arm.out[s->a_out[k]];
 }
 
-static void push_object_to_arm(seg_state *s) {
+/* the object's outputs to the arm; the impulse coupling's force is the mean over the last step, of h */
+static void push_object_to_arm_h(seg_state *s, double h) {
     long long k, i, nl = s->nl;
     for (k = 0; k < s->n_oa; k++) s->arm.in[s->a_in[k]] = s->obj.out[s->o_out[k]];
     if (!s->impulse) return;
     {
         double *delta = s->delta;
-        const double inv_h = 1.0 / s->h;
+        const double inv_h = 1.0 / h;
         int touched = 0;
         for (k = 0; k < 5 * nl; k++) {
             double now = s->obj.out[s->imp[k]];
@@ -134,6 +139,8 @@ static void push_object_to_arm(seg_state *s) {
     }
 }
 
+static void push_object_to_arm(seg_state *s) { push_object_to_arm_h(s, s->h); }
+
 /* one FMU's part of a step: inputs, doStep, outputs (timed into *acc when profiling) */
 static int fmu_advance(seg_state *s, seg_fmu *f, int which, double *acc) {
     const double t0 = now(s);
@@ -148,9 +155,12 @@ static void couple(seg_state *s, int to_object) {
     if (s->timing) s->t_coupling += now(s) - t0;
 }
 
+#include "error_control.h"
+
 static int cosim_step(seg_state *s, const double *cmd) {
     long long i;
     for (i = 0; i < s->n_cmd; i++) s->arm.in[i] = cmd[i];
+    if (s->ec) return ec_period(s);
     if (s->mode == 2) { /* Jacobi */
         if (fmu_write(&s->err, &s->arm, 0) || fmu_write(&s->err, &s->obj, 1)) return 1;
         {
