@@ -39,6 +39,13 @@ coupling between the two FMUs, inside the period, where the contact needs it:
   so its impulse is within about ``tolerance`` of the monolithic answer.  A
   period that neither exchanges an impulse nor ends in contact ends the
   refinement: the next one is a free period again.
+* **Settled contacts.**  Where the coarse run of the fewest steps
+  (``max_step``) was itself well within tolerance, the contact is settled:
+  its periods are that one run, kept while the same links touch and the
+  period's impulse follows the last two periods' in a straight line to the
+  tolerance, and estimated by step doubling again at least every
+  :data:`CHECK` periods.  A 30-link arm wrapped around an object spends
+  half its time so.
 
 Any co-simulation FMUs with state get/set (``canGetAndSetFMUstate``) can be
 coupled so; without it the simulation warns and steps as

@@ -89,10 +89,10 @@ _EC_SCALARS = [("mode", "_mode"), ("steps", "_steps"), ("steps_start", "_steps_s
 
 def _ec_face(sim, keep: list) -> _Ec:
     """The C view of an :class:`~octocosim.cosim.error_control.ErrorControlledCoSimulation` (its buffers)."""
-    from ..cosim.error_control import CHECK, FLOOR
+    from ..cosim.error_control import CHECK
 
     e = _Ec()
-    e.on, e.n_min, e.n_max, e.check, e.tol, e.floor = 1, sim.n_min, sim.n_max, CHECK, sim.tolerance, FLOOR
+    e.on, e.n_min, e.n_max, e.check, e.tol, e.floor = 1, sim.n_min, sim.n_max, CHECK, sim.tolerance, sim.floor
     for w, inst in enumerate((sim.arm, sim.obj)):
         v = "fmi2" if inst.fmi == 2 else "fmi3"
         fmu_state = "FMUstate" if inst.fmi == 2 else "FMUState"
