@@ -188,11 +188,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside) and the "
                                      "placement study")
-    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "placements", "all"])
+    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "impacts", "placements", "all"])
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.add_argument("--scenario", default=None, help="bench run: the scenario file (default square_4link)")
     s.add_argument("--modes", default=None, type=lambda v: v.split(","), metavar="MODE[,MODE]",
-                   help="bench run: simulation modes to time (default gauss-seidel,jacobi,direct)")
+                   help="bench run/impacts: simulation modes to time and compare (default gauss-seidel,jacobi,"
+                        "error-controlled,model-exchange)")
     s.add_argument("--count", type=int, default=None, help="bench placements: placements per arm and object")
     s.add_argument("--seed", type=int, default=None, help="bench placements: random seed of the placements")
     s.add_argument("--workers", type=int, default=None, help="bench placements: Dask workers (1: none)")

@@ -5,8 +5,10 @@ int`` function: ``arm`` (:mod:`.rnea_timing`), ``hull``
 (:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`), ``run``
 (:mod:`.run_timing`) and ``mujoco`` (:mod:`.mujoco_scene`) print timings as
 ratios against a baseline measured in the same run, because the machines
-they run on are shared and noisy; ``placements`` (:mod:`.placement_bench`) is an
-accuracy study over random object placements.
+they run on are shared and noisy; ``impacts`` (:mod:`.impact_accuracy`) sets
+the couplings against model exchange at every impact (``run`` prints it
+too), and ``placements`` (:mod:`.placement_bench`) is an accuracy study over
+random object placements.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import importlib
 __all__ = ["bench_cli", "BENCHMARKS"]
 
 BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing",
-              "mujoco": "mujoco_scene", "placements": "placement_bench"}
+              "mujoco": "mujoco_scene", "impacts": "impact_accuracy", "placements": "placement_bench"}
 
 
 def bench_cli(args) -> int:
@@ -35,7 +37,7 @@ def bench_cli(args) -> int:
         mod = importlib.import_module(f"{__name__}.{BENCHMARKS[name]}")
         print(f"== benchmark: {name} ==", flush=True)
         extra = ({"scenario": getattr(args, "scenario", None), "modes": getattr(args, "modes", None)}
-                 if name == "run" else {})
+                 if name in ("run", "impacts") else {})
         if name == "placements":
             extra = {k: getattr(args, k, None) for k in ("count", "seed", "workers", "arms", "objects", "output")}
         status |= int(mod.run(quick=args.quick, **extra) or 0)
