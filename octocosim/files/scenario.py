@@ -255,6 +255,8 @@ class HullConfig(_Strict):
                             "contact half-plane or swept free space bounds it, m (auto: the largest link radius)")
     convex: bool = Field(True, description="evidence model: the object is convex (each contact's tangent line "
                                            "bounds it)")
+    motion: bool = Field(False, description="estimate the object's pose at each attempt from the touch evidence "
+                                            "alone and report it beside the true one (summary.json: motion)")
     torque_noise: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
         "auto", description="evidence model: standard deviation of the external joint torque estimate, N.m "
                             "(auto: the momentum observer's free-motion error from the calibration, at least 1e-4)")

@@ -275,6 +275,7 @@ def summary_of(result, scores: dict, false_kept: int | None = None) -> dict:
         "area_error_ich_after_attempt": ([r.get("area_error_ich_initial") for r in recs]
                                          if sc.hull.method == "evidence" else None),
         "evidence": _evidence_summary(result, false_kept),
+        "motion": getattr(result, "motion", None) or None,
         "plans": result.plans,
         "replanned_positions": result.replanned_positions,
         "converged": result.converged or None,

@@ -59,6 +59,9 @@ class RunResult:
         The scenario fields left at ``auto`` and what was derived for them (:mod:`octocosim.run.defaults`).
     touch_models : list of octocosim.grasp.touch_model.TouchModel
         With the evidence model: the model after each attempt.
+    motion : dict
+        With ``hull.motion``: the object's motion per attempt estimated from the evidence beside the
+        truth (:func:`octocosim.run.motion_report.motion_report`).
     coupling : dict
         The error-controlled coupling's statistics (``simulation.mode: error-controlled``):
         ``refined_periods``, ``coupling_steps``, ``rejected_steps``, ``smallest_step_s``,
@@ -92,6 +95,7 @@ class RunResult:
     converged: dict = field(default_factory=dict)
     derived_defaults: dict = field(default_factory=dict)
     touch_models: list = field(default_factory=list)
+    motion: dict = field(default_factory=dict)
     coupling: dict = field(default_factory=dict)
 
     @property

@@ -123,6 +123,16 @@ class ScenarioRun:
                 result.profile = loop.profile()
             truth = getattr(self, "_truth", None)
             result.truth = truth.table() if truth is not None else None
+        if result.status == "completed" and sc.hull.motion and self._evidence is not None:
+            from .motion_report import motion_report
+
+            self._say("estimating the object's motion from the touch evidence")
+            try:
+                poses = self._evidence.true_poses
+                truth = scene.object_spec.polygon(poses[0]) if poses else None
+                result.motion = motion_report(self._evidence, float(np.max(scene.radius)), truth) or {}
+            except Exception as e:  # an estimate that fails must not cost the run
+                result.motion = {"error": f"{type(e).__name__}: {' '.join(str(e).split())}"}
         if result.status == "completed" and not result.models:
             failures = "; ".join(sorted({str(r.get("error", "no model")) for r in result.reconstructions}))
             result.status = "no_reconstruction"

@@ -1,0 +1,54 @@
+"""The run's motion report (``hull.motion``): estimated and true displacement per attempt (issue 17)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from shapely.affinity import affine_transform, translate
+from shapely.geometry import Point
+from synthetic_evidence import SHAPES, make_evidence
+
+from octocosim.run.motion_report import motion_report
+
+
+def _pushes(shape, rng, attempts, step=0.004, rot=0.03):
+    """Object frame (= world at the first attempt) to world at each attempt: accumulating pushes."""
+    c = np.array(shape.centroid.coords[0])
+    poses, d, th = [np.zeros(3)], np.zeros(2), 0.0
+    for _ in range(1, attempts):
+        d, th = d + rng.uniform(-step, step, 2), th + rng.uniform(-rot, rot)
+        rc = np.array([np.cos(th) * c[0] - np.sin(th) * c[1], np.sin(th) * c[0] + np.cos(th) * c[1]])
+        poses.append(np.array([*(c - rc + d), th]))
+    return np.array(poses)
+
+
+@pytest.mark.parametrize("name, seed", [("square", 11), ("pentagon", 12)])
+def test_the_report_gives_the_true_displacement_and_an_estimate_within_1_mm_and_10_mrad(name, seed):
+    shape = translate(SHAPES[name](), 0.6, 0.3)
+    rng = np.random.default_rng(seed)
+    motion = _pushes(shape, rng, 4)
+    ev, _ = make_evidence(shape, 120, 60, rng, poses=motion, corner_fraction=0.3, normal_noise=0.03)
+    c0 = np.array(shape.centroid.coords[0])
+    # the object FMU's pose output: its reference point (here the centroid) and heading, per attempt
+    world = [(*affine_transform(Point(c0), [np.cos(m[2]), -np.sin(m[2]), np.sin(m[2]), np.cos(m[2]),
+                                            m[0], m[1]]).coords[0], 0.2 + m[2]) for m in motion]
+    rec = SimpleNamespace(evidence=ev, attempt_of=[(1, a + 1) for a in range(4)], true_poses=world)
+    rep = motion_report(rec, radius=0.01)
+    assert rep["attempts"] == [[1, 1], [1, 2], [1, 3], [1, 4]]
+    true = np.array(rep["true"])
+    # the truth, by shapely: where each push takes the report's reference point (near the centroid)
+    for m, t in zip(motion, true):
+        assert t[2] == pytest.approx(m[2], abs=1e-6)   # reported to 1e-6
+    moved = [np.array(affine_transform(Point(c0), [np.cos(m[2]), -np.sin(m[2]), np.sin(m[2]), np.cos(m[2]),
+                                                   m[0], m[1]]).coords[0]) - c0 for m in motion]
+    assert np.allclose(true[:, :2], moved, atol=2e-4)   # the reference point is the model's centroid, not c0
+    assert rep["position_error_max_m"] < 1e-3 and rep["heading_error_max_rad"] < 0.01
+
+
+def test_fewer_than_two_attempts_give_no_report():
+    shape = translate(SHAPES["square"](), 0.6, 0.3)
+    ev, _ = make_evidence(shape, 30, 10, np.random.default_rng(1))
+    assert motion_report(SimpleNamespace(evidence=ev, attempt_of=[(1, 1)], true_poses=[(0.6, 0.3, 0.0)]),
+                         radius=0.01) is None
