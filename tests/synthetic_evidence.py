@@ -260,3 +260,15 @@ def perfect_evidence(shape, spacing, rng, radius=0.01, length=0.04, n_links=4, s
         ev.add_contact(b, res[2] if res else 0, float(i), 1e-5, normal=nrm)
         kept.append(b)
     return ev, np.array(kept)
+
+
+def accumulating_pushes(shape, rng, attempts, step=0.004, rot=0.03):
+    """Object frame (= world at the first attempt) to world at each attempt: accumulating pushes,
+    shifts up to `step` and turns up to `rot` about the centroid per attempt."""
+    c = np.array(shape.centroid.coords[0])
+    poses, d, th = [np.zeros(3)], np.zeros(2), 0.0
+    for _ in range(1, attempts):
+        d, th = d + rng.uniform(-step, step, 2), th + rng.uniform(-rot, rot)
+        rc = np.array([np.cos(th) * c[0] - np.sin(th) * c[1], np.sin(th) * c[0] + np.cos(th) * c[1]])
+        poses.append(np.array([*(c - rc + d), th]))
+    return np.array(poses)

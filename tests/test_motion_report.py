@@ -8,27 +8,16 @@ import numpy as np
 import pytest
 from shapely.affinity import affine_transform, translate
 from shapely.geometry import Point
-from synthetic_evidence import SHAPES, make_evidence
+from synthetic_evidence import SHAPES, accumulating_pushes, make_evidence
 
 from octocosim.run.motion_report import motion_report
-
-
-def _pushes(shape, rng, attempts, step=0.004, rot=0.03):
-    """Object frame (= world at the first attempt) to world at each attempt: accumulating pushes."""
-    c = np.array(shape.centroid.coords[0])
-    poses, d, th = [np.zeros(3)], np.zeros(2), 0.0
-    for _ in range(1, attempts):
-        d, th = d + rng.uniform(-step, step, 2), th + rng.uniform(-rot, rot)
-        rc = np.array([np.cos(th) * c[0] - np.sin(th) * c[1], np.sin(th) * c[0] + np.cos(th) * c[1]])
-        poses.append(np.array([*(c - rc + d), th]))
-    return np.array(poses)
 
 
 @pytest.mark.parametrize("name, seed", [("square", 11), ("pentagon", 12)])
 def test_the_report_gives_the_true_displacement_and_an_estimate_within_1_mm_and_10_mrad(name, seed):
     shape = translate(SHAPES[name](), 0.6, 0.3)
     rng = np.random.default_rng(seed)
-    motion = _pushes(shape, rng, 4)
+    motion = accumulating_pushes(shape, rng, 4)
     ev, _ = make_evidence(shape, 120, 60, rng, poses=motion, corner_fraction=0.3, normal_noise=0.03)
     c0 = np.array(shape.centroid.coords[0])
     # the object FMU's pose output: its reference point (here the centroid) and heading, per attempt

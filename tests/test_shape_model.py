@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely import box
 from shapely.affinity import translate
-from synthetic_evidence import SHAPES, free_chain, make_evidence, perfect_evidence, u_shape
+from synthetic_evidence import SHAPES, accumulating_pushes, free_chain, make_evidence, perfect_evidence, u_shape
 
 from octocosim.grasp.evidence import Evidence
 from octocosim.grasp.metrics import area_error
@@ -150,17 +150,6 @@ def test_boundary_uncertainty_grows_away_from_contacts():
 
 # -- motion --------------------------------------------------------------------------
 
-def _true_poses(shape, rng, attempts, step=0.004, rot=0.03):
-    """Accumulating pushes: shifts up to `step` and turns up to `rot` about the centroid per attempt."""
-    c = np.array(shape.centroid.coords[0])
-    poses, d, th = [np.zeros(3)], np.zeros(2), 0.0
-    for _ in range(1, attempts):
-        d, th = d + rng.uniform(-step, step, 2), th + rng.uniform(-rot, rot)
-        rc = np.array([np.cos(th) * c[0] - np.sin(th) * c[1], np.sin(th) * c[0] + np.cos(th) * c[1]])
-        poses.append(np.array([*(c - rc + d), th]))
-    return np.array(poses)
-
-
 def _place(p, pose):
     c, s = np.cos(pose[2]), np.sin(pose[2])
     return np.array([c * p[0] - s * p[1] + pose[0], s * p[0] + c * p[1] + pose[1]])
@@ -169,7 +158,7 @@ def _place(p, pose):
 def _motion_case(name, seed, n_contacts, attempts=4):
     shape = translate(SHAPES[name](), 0.6, 0.3)  # where the arms' objects are
     rng = np.random.default_rng(seed)
-    truth = _true_poses(shape, rng, attempts)
+    truth = accumulating_pushes(shape, rng, attempts)
     ev, _ = make_evidence(shape, n_contacts, n_contacts // 2, rng, poses=truth, corner_fraction=0.3,
                           normal_noise=0.03)
     est = estimate_motion(ev)
