@@ -240,9 +240,9 @@ class Scene:
 
     @property
     def gathers_evidence(self) -> bool:
-        """Whether a run gathers touch evidence: for the evidence model or the planner."""
+        """Whether a run gathers touch evidence: for the evidence model, the planner or the motion estimate."""
         sc = self.scenario
-        return sc.hull.method == "evidence" or sc.sequence.planner == "planned"
+        return sc.hull.method == "evidence" or sc.sequence.planner == "planned" or sc.hull.motion
 
     def hull_extent(self) -> float:
         """``hull.extent``, m: as given, or the links' largest capsule radius."""
