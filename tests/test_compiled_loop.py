@@ -43,7 +43,10 @@ def test_compiled_and_python_loops_run_the_same_square_4link(full_run, python_lo
 @pytest.mark.parametrize("changes", [{"simulation.mode": "jacobi"}, {"simulation.order": ["object", "arm"]},
                                      {"simulation.fmi_version": 3}], ids=["jacobi", "object_first", "fmi3"])
 def test_compiled_loop_matches_python_in_every_coupling_and_fmi_version(changes):
-    one = {"sequence.positions": 1, "sequence.attempts_per_position": 1, "simulation.record_every": 1, **changes}
+    # the threshold square_4link's calibration gives (its floor): the calibration in both loops is the
+    # whole-run test's; here it would only double the time
+    one = {"sequence.positions": 1, "sequence.attempts_per_position": 1, "simulation.record_every": 1,
+           "detection.threshold": 1e-4, **changes}
     a = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "python"})
     b = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "compiled"})
     assert a.status == b.status == "completed"

@@ -227,7 +227,8 @@ def test_a_scenario_run_reports_the_coupling_and_the_compiled_loop_is_the_python
     from octocosim.results.writer import summary_of
 
     one = {"sequence.positions": 1, "sequence.attempts_per_position": 1, "simulation.record_every": 1,
-           "simulation.mode": "error-controlled", "simulation.fmi_version": fmi}
+           "simulation.mode": "error-controlled", "simulation.fmi_version": fmi,
+           "detection.threshold": 1e-4}  # the calibrated one (its floor), without the calibration's time
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         a = simulate(SCENARIOS / "square_4link.yaml", overrides={**one, "simulation.loop": "python"})
