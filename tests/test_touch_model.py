@@ -147,7 +147,7 @@ def test_uncertain_contacts_give_only_their_half_plane_and_upper_reaches_further
     # used as a point it contradicts the top face's contact and is dropped, and its side with it
     assert [i for i, _ in everything.dropped] == [3] and sure_only.dropped == []
     assert everything.polygon.bounds[0] < -0.1
-    assert sure_only.upper.contains(sure_only.polygon)
+    assert sure_only.polygon.difference(sure_only.upper).area < 1e-12   # upper holds the model
     assert touch_model(ev, extent=0.01, point_uncertainty=0.01).area < sure_only.area
 
 

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TouchModel", "touch_model", "halfplane"]
+__all__ = ["clip_convex", "TouchModel", "touch_model", "halfplane"]
 
 
 @dataclass(frozen=True)
@@ -119,6 +119,59 @@ def halfplane(point, normal, size: float):
     n = n / np.hypot(*n)
     t = np.array([-n[1], n[0]])
     return Polygon([p + size * t, p + size * t - 2 * size * n, p - size * t - 2 * size * n, p - size * t])
+
+
+def clip_convex(polygon, points, normals, eps: float = 1e-12):
+    """A convex polygon clipped by the half-planes ``(x - p) . n <= 0``, vertex by vertex.
+
+    GEOS's overlay of a polygon with a half-plane whose line runs along one of
+    its edges can come out degenerate (a MultiPoint for a polygon of 46 cm2,
+    found by hypothesis); clipping the vertex list directly has no such case.
+
+    Parameters
+    ----------
+    polygon : shapely Polygon
+        Convex.
+    points, normals : array_like, shape (k, 2)
+        A point on each half-plane's line and its outward normal.
+    eps : float
+        Vertices within this distance outside a line count as on it, m.
+
+    Returns
+    -------
+    shapely Polygon
+        The clipped polygon (empty if nothing is left).
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> clip_convex(box(0, 0, 1, 1), [[0.5, 0.0], [1.0, 0.0]], [[1.0, 0.0], [1.0, 0.0]]).area
+    0.5
+    """
+    from shapely.geometry import Polygon
+
+    if polygon.is_empty:
+        return Polygon()
+    v = np.asarray(polygon.exterior.coords)[:-1]
+    for p, n in zip(np.asarray(points, float), np.asarray(normals, float)):
+        n = n / np.hypot(*n)
+        d = (v - p) @ n
+        if np.all(d <= eps):
+            continue
+        if np.all(d > eps):
+            return Polygon()
+        out = []
+        for i in range(len(v)):
+            a, b, da, db = v[i], v[(i + 1) % len(v)], d[i], d[(i + 1) % len(v)]
+            if da <= eps:
+                out.append(a)
+            if (da <= eps) != (db <= eps):
+                out.append(a + (b - a) * float(np.clip(da / (da - db), 0.0, 1.0)))
+        v = np.array(out)
+        if len(v) < 3:
+            return Polygon()
+    poly = Polygon(v)
+    return poly if poly.area > 0 else Polygon()
 
 
 def _depth_in(free, pts):
@@ -247,9 +300,8 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
     def bounded(reach):
         region = hull.buffer(reach, quad_segs=8) if reach > 0 else hull
         if convex:
-            size = float(np.max(np.ptp(Pk, axis=0))) + 2 * reach + 1.0
-            for p, n in zip(Pk[np.all(np.isfinite(Nk), 1)], Nk[np.all(np.isfinite(Nk), 1)]):
-                region = region.intersection(halfplane(p, n, size))
+            ok = np.all(np.isfinite(Nk), 1)
+            region = clip_convex(region, Pk[ok], Nk[ok])
         out = region if free.is_empty else region.difference(free)
         # keep the pieces that hold a contact: a connected object lies in them
         parts = [g for g in getattr(out, "geoms", [out]) if g.geom_type == "Polygon" and g.area > 1e-12]
