@@ -310,8 +310,7 @@ class OctograspSequence:
 
     def __post_init__(self):
         self.sweep_limit = np.asarray(self.sweep_limit, dtype=float)
-        auto = [k for k in ("ramp_time", "hold_preload", "unwind") if getattr(self.config, k) == "auto"]
-        if auto:
+        if auto := [k for k in ("ramp_time", "hold_preload", "unwind") if getattr(self.config, k) == "auto"]:
             raise ValueError(f"sequence fields {auto} are 'auto': resolve them for the arm first "
                              "(octocosim.run.defaults.resolve_defaults or chain_defaults)")
         self._base_contact: Optional[float] = None
