@@ -45,6 +45,19 @@ def _cmd_run(args):
     return _RUN_EXIT.get(status, EXIT_ERROR)
 
 
+def _cmd_grasp(args):
+    from .results.grasp_figures import grasp_cli
+
+    return grasp_cli(args)
+
+
+def _directions(text: str) -> list:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated angles in rad, e.g. 0,1.5708")
+
+
 def _cmd_export(args):
     from .fmu.model_files import export_cli
 
@@ -138,6 +151,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--profile", action="store_true",
                    help="time the parts of each control period (summary.json: profile_us_per_period)")
     s.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser("grasp", help="plan a whole-arm grasp on the exploration's model, close it on the FMUs "
+                                     "and push the object until it slips, beside the grasp planned on the truth")
+    s.add_argument("scenario", help="scenario YAML file (its grasp section)")
+    s.add_argument("--run", default=None, help="a finished run of the scenario to take the model from (default: "
+                                               "run the exploration first)")
+    s.add_argument("-o", "--output", default=None, help="directory for grasp.json and grasp.png (default: --run, "
+                                                        "or results/<scenario name>)")
+    s.add_argument("--directions", type=_directions, default=None, metavar="A,B,...",
+                   help="disturbance directions, rad (default grasp.directions)")
+    s.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    s.set_defaults(func=_cmd_grasp)
 
     s = sub.add_parser("export", help="build an FMU (or an SSP) from a model file")
     s.add_argument("model", help="arm or object model YAML in models/")

@@ -30,7 +30,7 @@ def _coupled(spec, overrides=None, link_radius=ARM_LINK_RADIUS, mc=ARM_LINK_MASS
     u = ca.vertcat(ca.cos(th), ca.sin(th))
     pu = ca.vertcat(-u[1], u[0])
     h = length / 2
-    U = ca.vertcat(c - h * u, c + h * u, v - h * w * pu, v + h * w * pu)
+    U = ca.vertcat(c - h * u, c + h * u, v - h * w * pu, v + h * w * pu, ca.DM.zeros(3))  # no disturbance
     xo_full = ca.vertcat(xo, ca.DM.zeros(len(model.states) - 6))  # impulse states start at zero
     y = model.out(xo_full, U, p)
     f, pt, depth = y[3:5], y[5:7], y[7]

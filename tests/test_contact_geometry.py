@@ -188,7 +188,7 @@ def test_concave_l_shape_depth_matches_shapely(l_shape, case):
     dist = true.distance(LineString([a, b]))
     assume(dist > 1e-9)
     p = spec.parameter_vector(1, link_radius=rl)
-    y = np.asarray(model.out([*pose, 0, 0, 0, 0, 0, 0, 0, 0], [*a, *b, 0, 0, 0, 0], p)).ravel()
+    y = np.asarray(model.out([*pose, 0, 0, 0, 0, 0, 0, 0, 0], [*a, *b, 0, 0, 0, 0, 0, 0, 0], p)).ravel()
     depth = y[model.index("outputs", "depth[1]")]
     if dist < rl:
         assert depth == pytest.approx(rl - dist, abs=1e-9)

@@ -23,7 +23,8 @@ def test_variable_names_are_the_interface(square):
     assert [v.name for v in m.states][:6] == ["x", "y", "heading", "vx", "vy", "omega"]
     assert [v.name for v in m.states][6:6 + 2 * N:2] == [f"impulse[{i}].x" for i in range(1, N + 1)]
     assert [v.name for v in m.inputs] == ([f"point[{j}].{a}" for j in range(N + 1) for a in "xy"]
-                                          + [f"point_velocity[{j}].{a}" for j in range(N + 1) for a in "xy"])
+                                          + [f"point_velocity[{j}].{a}" for j in range(N + 1) for a in "xy"]
+                                          + ["disturbance.fx", "disturbance.fy", "disturbance.tz"])
     names = {v.name for v in m.parameters}
     need = {"mass", "inertia", "rounding_radius", "table_mu", "stiction_velocity", "gravity",
             "contact_stiffness", "contact_exponent", "contact_damping", "contact_mu", "contact_velocity"}
@@ -56,7 +57,7 @@ def _chain(y0, angles, length=0.1, base=(-0.25, 0.0)):
 def test_no_contact_gives_exact_zero_and_a_point_on_the_link(square):
     spec, m = square
     pts = _chain(0.2, [0.0] * N)
-    u = np.concatenate([pts.ravel(), np.zeros(2 * (N + 1))])
+    u = np.concatenate([pts.ravel(), np.zeros(2 * (N + 1)), np.zeros(3)])
     y = np.asarray(m.out(object_state(n_links=N), u, m.p0)).ravel()
     for i in range(1, N + 1):
         assert y[m.index("outputs", f"f_contact[{i}].x")] == 0.0 == y[m.index("outputs", f"f_contact[{i}].y")]
@@ -75,7 +76,7 @@ def test_force_on_object_is_minus_the_forces_on_the_links(square):
     # The chain lies across the square's top face, two links pressing into it, moving and turning.
     pts = _chain(0.05 + 0.01 - 3e-4, [0.0, 0.0, -0.3, 0.2], base=(-0.15, 0.0))
     vel = np.random.default_rng(1).normal(scale=0.05, size=(N + 1, 2))
-    u = np.concatenate([pts.ravel(), vel.ravel()])
+    u = np.concatenate([pts.ravel(), vel.ravel(), np.zeros(3)])
     x = object_state((0.0, 0.0, 0.0), (0.01, -0.02, 0.3), n_links=N)
     p = spec.parameter_vector(N, table_mu=0.0)
     y = np.asarray(m.out(x, u, p)).ravel()
@@ -102,10 +103,23 @@ def test_l_shape_concave_corner_touches_both_pieces(models_dir):
     delta = 0.01 - 2e-4
     a = corner + delta
     b = a + 0.1 * np.array([1.0, 1.0]) / np.sqrt(2)
-    y = np.asarray(m.out(object_state(n_links=1), [*a, *b, 0, 0, 0, 0], spec.parameter_vector(1))).ravel()
+    y = np.asarray(m.out(object_state(n_links=1), [*a, *b, 0, 0, 0, 0, 0, 0, 0], spec.parameter_vector(1))).ravel()
     f = y[3:5]
     assert y[m.index("outputs", "in_contact[1]")] == 1.0
     assert y[m.index("outputs", "depth[1]")] == pytest.approx(2e-4, abs=1e-12)
     # One push from each inner face: (k d^p) along +x and along +y.
     fn = spec.contact.stiffness * 2e-4 ** spec.contact.exponent
     np.testing.assert_allclose(f, [fn, fn], rtol=1e-9)
+
+
+def test_disturbance_input_is_a_wrench_at_the_centroid(square):
+    """Newton and Euler for the external wrench input alone (no table friction, no contact)."""
+    spec, m = square
+    pts = _chain(0.2, [0.0] * N)
+    f = np.array([0.7, -0.4, 0.03])
+    u = np.concatenate([pts.ravel(), np.zeros(2 * (N + 1)), f])
+    names = [v.name for v in m.inputs][-3:]
+    assert names == ["disturbance.fx", "disturbance.fy", "disturbance.tz"]
+    p = spec.parameter_vector(N, table_mu=0.0)
+    xdot = np.asarray(m.rhs(object_state((0.0, 0.0, 0.4), n_links=N), u, p)).ravel()
+    assert xdot[3:6] == pytest.approx([f[0] / spec.mass, f[1] / spec.mass, f[2] / spec.inertia], rel=1e-12)

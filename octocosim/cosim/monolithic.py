@@ -24,6 +24,18 @@ def _by_name(names_from: list[str], names_to: list[str]) -> list[int | None]:
     return [where.get(n) for n in names_to]
 
 
+def _object_feeds(arm_model, object_model) -> list:
+    """For each object input, the arm output that feeds it, or None for a disturbance input (held at zero)."""
+    from ..physics.object_model import DISTURBANCE_INPUTS
+
+    free = {name for name, _, _ in DISTURBANCE_INPUTS}
+    o_in = _by_name([v.name for v in arm_model.outputs], [v.name for v in object_model.inputs])
+    missing = [v.name for v, i in zip(object_model.inputs, o_in) if i is None and v.name not in free]
+    if missing:
+        raise ValueError("object inputs not all provided by arm outputs: " + ", ".join(missing))
+    return o_in
+
+
 def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) -> ca.Function:
     """CasADi function ``(x, tau, pa, po) -> (x_next, ya, yo)`` for one step of length `h`.
 
@@ -34,7 +46,8 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
     Parameters
     ----------
     arm_model, object_model : OdeModel
-        Coupled by variable name: every object input must be an arm output; the arm's inputs that
+        Coupled by variable name: every object input but the disturbance (zero here) must be an
+        arm output; the arm's inputs that
         no object output feeds are the motor commands ``tau_cmd[i]``, first.
     h : float
         Step, s.
@@ -43,13 +56,9 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
     """
     na, no = len(arm_model.states), len(object_model.states)
     n_cmd = sum(1 for v in arm_model.inputs if v.name.startswith("tau_cmd["))
-    a_names = [v.name for v in arm_model.outputs]
-    o_in = _by_name(a_names, [v.name for v in object_model.inputs])
+    o_in = _object_feeds(arm_model, object_model)
     o_names = [v.name for v in object_model.outputs]
     a_in = _by_name(o_names, [v.name for v in arm_model.inputs])
-    if any(i is None for i in o_in):
-        raise ValueError("object inputs not all provided by arm outputs: "
-                         + ", ".join(v.name for v, i in zip(object_model.inputs, o_in) if i is None))
 
     # The coupled right-hand side as one function that the Runge-Kutta stages call, so the generated
     # C holds the model once instead of 4 * substeps inlined copies.  It is MX, like the object
@@ -60,7 +69,7 @@ def coupled_step_function(arm_model, object_model, h: float, substeps: int = 4) 
     pos = ca.MX.sym("po", len(object_model.parameters))
     xa, xo = xs[:na], xs[na:]
     ya = arm_model.out(xa, ca.DM.zeros(len(arm_model.inputs)), pas)
-    uo = ca.vertcat(*[ya[i] for i in o_in])
+    uo = ca.vertcat(*[0.0 if i is None else ya[i] for i in o_in])
     yo = object_model.out(xo, uo, pos)
     ua = ca.vertcat(*[taus[k] if i is None else yo[i] for k, i in enumerate(a_in)])
     xdot = ca.vertcat(arm_model.rhs(xa, ua, pas), object_model.rhs(xo, uo, pos))
@@ -120,8 +129,7 @@ class DirectSimulation:
         xa, xo = x[: self.na], x[self.na:]
         pa, po = f.inputs[2], f.inputs[3]
         ya = np.array(self.arm_model.out(xa, np.zeros(len(self.arm_model.inputs)), pa)).ravel()
-        names = [v.name for v in self.arm_model.outputs]
-        uo = np.array([ya[names.index(v.name)] for v in self.object_model.inputs])
+        uo = np.array([0.0 if i is None else ya[i] for i in _object_feeds(self.arm_model, self.object_model)])
         yo = np.array(self.object_model.out(xo, uo, po)).ravel()
         self.arm_outputs = ya
         self.object_outputs = yo

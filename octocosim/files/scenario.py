@@ -38,6 +38,7 @@ __all__ = [
     "ControllerConfig",
     "DetectionConfig",
     "HullConfig",
+    "GraspConfig",
     "SimulationConfig",
     "load_scenario",
     "scenario_schema",
@@ -268,6 +269,40 @@ class HullConfig(_Strict):
                            "or those and the configuration at every detected contact")
 
 
+_Angle = Annotated[float, Field(ge=-10.0, le=10.0)]
+
+
+class GraspConfig(_Strict):
+    """The grasp after the exploration (``octocosim grasp``): plan, close, squeeze, push until it slips.
+
+    See :mod:`octocosim.run.grasp_run`; the defaults are derived from the
+    arm (approach time from ``sequence.torque_budget``, squeeze depth from
+    the link radius, disturbance rate from the base motor's torque limit).
+    """
+
+    directions: list[_Angle] = Field(
+        [0.0, math.pi / 2, math.pi, 3 * math.pi / 2], min_length=1, max_length=64,
+        description="directions of the disturbance force on the object's centroid, world frame, rad")
+    squeeze: Union[Annotated[float, Field(ge=0.0, le=0.05)], Literal["auto"]] = Field(
+        "auto", description="the reference wrap is planned on the model shrunk by this depth, so every planned "
+                            "link meets the object first and presses on it, m (auto: 0.2 link radii)")
+    approach_time: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
+        "auto", description="duration of the move to the grasp, s (auto: the shortest within "
+                            "sequence.torque_budget)")
+    settle_time: PositiveFloat = Field(1.0, le=100.0, description="hold of the grasp before the disturbance, s")
+    hold_frequency: PositiveFloat = Field(25.0, le=200.0, description="natural frequency of every joint's "
+                                          "impedance while grasping, rad/s")
+    hold_rate: NonNegativeFloat = Field(30.0, le=1000.0, description="rate of the reference's integral of the "
+                                        "joint error while holding, 1/s (0: springs alone)")
+    ramp_time: PositiveFloat = Field(4.0, le=1000.0, description="time the disturbance takes to reach the "
+                                     "force the base motor alone could hold at the object, s")
+    slip_distance: PositiveFloat = Field(0.005, le=0.1, description="object motion that ends the test, m")
+    slip_turn: PositiveFloat = Field(0.05, le=1.0, description="object rotation that ends the test, rad")
+    coupling: Literal["model-exchange", "gauss-seidel", "jacobi"] = Field(
+        "model-exchange", description="how the FMUs are coupled during the grasp (model exchange: one solver "
+                                      "for both; a fixed-step master chatters on a sustained stiff contact)")
+
+
 class Scenario(_Strict):
     """A whole experiment.  Load with :func:`load_scenario`."""
 
@@ -282,6 +317,7 @@ class Scenario(_Strict):
     detection: DetectionConfig = DetectionConfig()
     sequence: SequenceConfig = SequenceConfig()
     hull: HullConfig = HullConfig()
+    grasp: GraspConfig = GraspConfig()
     _source: Optional[Path] = PrivateAttr(None)
 
     @field_validator("name")

@@ -52,7 +52,7 @@ def load_model_file(path: str | os.PathLike, n_links: int | None = None,
     >>> load_model_file(models / "arm_4link.yaml").name
     'arm_4link'
     >>> len(load_model_file(models / "square_200g.yaml", n_links=2).inputs)
-    12
+    15
     """
     from ..files.object_file import load_object
     from ..physics.arm import load_arm

@@ -26,6 +26,7 @@ __all__ = [
     "load_object",
     "ObjectSpec",
     "OBJECT_PARAMETERS",
+    "DISTURBANCE_INPUTS",
     "table_friction_function",
     "object_dynamics_function",
     "object_model",
@@ -120,6 +121,12 @@ def object_state(pose: Sequence[float] = (0.0, 0.0, 0.0), twist: Sequence[float]
     return np.array([*pose, *twist, *([0.0] * (5 * n_links))], dtype=float)
 
 
+#: The object's external-wrench inputs (name, unit, description), fed by no arm output: zero
+#: unless a master sets them, as the grasp's disturbance test does.
+DISTURBANCE_INPUTS = (("disturbance.fx", "N", "external force on the object at its centroid, world x"),
+                      ("disturbance.fy", "N", "external force on the object at its centroid, world y"),
+                      ("disturbance.tz", "N.m", "external torque on the object about its centroid"))
+
 _BROAD_MARGIN = 0.01  # m of slack in the broad phase: the narrow phase runs before any touch
 
 
@@ -150,7 +157,7 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     >>> m = object_model(spec, 4)
     >>> m.check()
     >>> m.name, len(m.states), len(m.inputs), len(m.outputs)
-    ('object_k4_l4', 26, 20, 27)
+    ('object_k4_l4', 26, 23, 27)
     """
     sizes = spec.piece_sizes
     n = int(n_links)
@@ -164,7 +171,7 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
     # switch), which is most of the model's cost, since most links touch nothing most of the time.
     lazy = ca.Function.conditional("link_contact_lazy", [far], near)
     X = ca.MX.sym("x", 6 + 5 * n)
-    U = ca.MX.sym("u", 4 * (n + 1))
+    U = ca.MX.sym("u", 4 * (n + 1) + 3)
     P = ca.MX.sym("p", len(items))
     prm = lambda name: P[pidx[name]]  # noqa: E731
     pts = [U[2 * j:2 * j + 2] for j in range(n + 1)]
@@ -192,6 +199,8 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
         flags.append(flag)
         # Newton's third law, with the torque taken at the same point as the link's force.
         wrench = wrench + ca.vertcat(-f[0], -f[1], _cross(point - pose[0:2], -f))
+    # An external wrench at the centroid (world frame): the grasp's disturbance test pushes with it.
+    wrench = wrench + U[4 * (n + 1):4 * (n + 1) + 3]
     oprm = ca.vertcat(*(prm(name) for name in OBJECT_PARAMETERS))
     # Impulse states: each link's force integrated over time, and its force-weighted point, so that
     # a co-simulation master can hand the arm the force averaged over a communication step, which
@@ -215,6 +224,7 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
               for j in range(n + 1) for ax in "xy"]
     inputs += [Variable(f"point_velocity[{j}].{ax}", 0.0, "m/s", f"velocity of arm chain point {j}, world")
                for j in range(n + 1) for ax in "xy"]
+    inputs += [Variable(name, 0.0, unit, text) for name, unit, text in DISTURBANCE_INPUTS]
     units = {"mass": "kg", "inertia": "kg.m2", "rounding_radius": "m", "stiction_velocity": "m/s",
              "gravity": "m/s2", "friction_radius": "m", "contact_damping": "s/m", "contact_velocity": "m/s"}
     descr = {"mass": "object mass", "inertia": "planar inertia about the centroid",

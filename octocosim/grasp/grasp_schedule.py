@@ -1,0 +1,182 @@
+"""The references of a grasp's execution: approach the planned wrap, settle on it, hold it.
+
+A planned grasp is executed by the arm's own impedance controller
+(:mod:`octocosim.controller.impedance`), driven by :class:`GraspSchedule`
+in place of the Octograsp sequence:
+
+1. **Approach**: a minimum-jerk joint move from the straight arm to the
+   reference configuration, every joint at once, in the shortest time the
+   sequence's torque budget allows.  The reference is a wrap planned on
+   the model *shrunk* by a small depth: every planned link then meets the
+   object before its reference does, stops there against its joint spring
+   (the impedance law is what makes a link yield to a contact), and the
+   springs' deflection is the squeeze.  The preload is thus set by
+   geometry, the same on every link, and needs no force sensing.
+2. **Settle**: the reference is held until the arm and the object are at
+   rest.
+3. **Hold**: the reference integrates the joint error from where the arm
+   settled, ``q_ref += h rate (q_held - q)``, bounded so that the spring
+   never asks more than the motor's torque limit.  The joint springs alone
+   are soft (their stiffness is bounded by the discrete loop's stability);
+   the integral gives the grasp a static stiffness that is infinite until
+   a motor saturates, which is what the torque-limited quality measure
+   (:mod:`octocosim.grasp.wrench_quality`) assumes.
+
+:func:`hold_gains` gives the joints a stiffer impedance than the
+exploration's for the grasp: each joint at the same natural frequency for
+the inertia it moves in the planned configuration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .sequence import Phase
+
+__all__ = ["GraspSchedule", "hold_gains", "minimum_jerk"]
+
+
+def minimum_jerk(s: float) -> tuple[float, float, float]:
+    """The minimum-jerk profile ``b(s) = 10 s^3 - 15 s^4 + 6 s^5`` and its first two derivatives in `s`.
+
+    Parameters
+    ----------
+    s : float
+        Normalised time, clipped to [0, 1].
+
+    Examples
+    --------
+    >>> minimum_jerk(0.5)
+    (0.5, 1.875, 0.0)
+    >>> minimum_jerk(2.0)
+    (1.0, 0.0, 0.0)
+    """
+    s = min(max(float(s), 0.0), 1.0)
+    return (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5, 30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4,
+            60 * s - 180 * s ** 2 + 120 * s ** 3)
+
+
+def hold_gains(arm, q, base, frequency: float = 25.0, damping_ratio: float = 1.0):
+    """Impedance gains for holding a grasp at `q`: every joint at `frequency`.
+
+    ``K_j = w^2 M_jj(q)`` (the inertia joint j moves with the others held)
+    and ``B_j = 2 zeta sqrt(K_j / (M^-1)_jj)`` (damped for the far smaller
+    inertia it moves with the others free, as the exploration's long-chain
+    gains are); the torque loop and the limits are `base`'s.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm.
+    q : array_like, shape (n,)
+        The configuration held, rad.
+    base : octocosim.controller.impedance.ImpedanceGains
+        The exploration's gains, for the torque loop and the torque limits.
+    frequency : float
+        Natural frequency of every joint, rad/s.
+    damping_ratio : float
+        Damping ratio for the free inertia.
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> from octocosim.controller.impedance import impedance_gains
+    >>> arm = example_arm(3)
+    >>> g = hold_gains(arm, [0.0, 0.3, 0.3], impedance_gains(arm), frequency=10.0)
+    >>> bool(np.allclose(g.stiffness, 100.0 * np.diag(arm.mass_matrix([0.0, 0.3, 0.3]))))
+    True
+    """
+    from ..controller.impedance import ImpedanceGains
+
+    M = np.asarray(arm.mass_matrix(np.asarray(q, float)), float)
+    held = np.diag(M).copy()
+    free = 1.0 / np.diag(np.linalg.inv(M))
+    K = float(frequency) ** 2 * held
+    B = 2.0 * float(damping_ratio) * np.sqrt(K * free)
+    return ImpedanceGains(K, B, free, base.torque_kp, base.torque_ki, base.torque_kd, base.torque_limit)
+
+
+class GraspSchedule:
+    """Approach, settle and hold references for the control loop (the sequence's interface).
+
+    Parameters
+    ----------
+    q_start : array_like, shape (n,)
+        The arm's configuration at the start, rad.
+    q_target : array_like, shape (n,)
+        The reference wrap (planned on the shrunk model), rad.
+    approach_time : float
+        Duration of the approach, s.
+    settle_time : float
+        Hold of the reference before the integral starts, s.
+    hold_rate : float
+        Rate of the reference's integral of the joint error, 1/s (0: a plain spring).
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The controller's gains: the integral's bound is ``torque_limit / stiffness``.
+    h : float
+        Control period, s.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> g = SimpleNamespace(stiffness=np.array([10.0]), torque_limit=np.array([10.0]))
+    >>> s = GraspSchedule([0.0], [1.0], 1.0, 0.5, 10.0, g, 0.01)
+    >>> float(s.step(0.5, np.array([0.5]))[0][0]), s.stage
+    (0.5, 'approach')
+    >>> float(s.step(1.6, np.array([0.9]))[0][0]), s.stage    # holds where it settled, 0.9
+    (1.0, 'hold')
+    >>> float(s.step(1.61, np.array([0.8]))[0][0])            # pulled back towards 0.9
+    1.01
+    """
+
+    event = None  # the loop's sequence interface: a grasp reports no Octograsp events
+    moving_joint = -1
+
+    def __init__(self, q_start, q_target, approach_time: float, settle_time: float, hold_rate: float, gains,
+                 h: float):
+        self.q_start = np.asarray(q_start, float).copy()
+        self.q_target = np.asarray(q_target, float).copy()
+        self.approach_time, self.settle_time = float(approach_time), float(settle_time)
+        self.hold_rate, self.h = float(hold_rate), float(h)
+        self._slack = np.asarray(gains.torque_limit, float) / np.asarray(gains.stiffness, float)
+        self._zero = np.zeros_like(self.q_target)
+        self.q_held = None
+        self._ref = self.q_target.copy()
+        self.stage = "approach"
+
+    @property
+    def hold_start(self) -> float:
+        """Time the hold begins, s."""
+        return self.approach_time + self.settle_time
+
+    @property
+    def phase(self) -> Phase:
+        """What the arm is doing, in the loop's terms (never a sweep: no detection runs)."""
+        return Phase.STRAIGHTEN if self.stage == "approach" else Phase.SETTLE
+
+    def step(self, t: float, q, errors=None):
+        """References ``(q_ref, qd_ref, qdd_ref)`` at time `t` for the measured angles `q`.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        q : ndarray, shape (n,)
+            Measured joint angles, rad.
+        errors : ignored
+            The detector's errors (the loop's interface).
+        """
+        if t < self.approach_time:
+            b, bd, bdd = minimum_jerk(t / self.approach_time)
+            d = self.q_target - self.q_start
+            T = self.approach_time
+            return self.q_start + b * d, bd / T * d, bdd / T ** 2 * d
+        if t < self.hold_start:
+            self.stage = "settle"
+            return self.q_target, self._zero, self._zero
+        if self.q_held is None:
+            self.stage = "hold"
+            self.q_held = np.array(q, float)
+        ref = self._ref + self.h * self.hold_rate * (self.q_held - q)
+        self._ref = np.clip(ref, q - self._slack, q + self._slack)
+        return self._ref, self._zero, self._zero

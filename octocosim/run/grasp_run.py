@@ -1,0 +1,226 @@
+"""The grasp the exploration was for: planned on the model, closed on the real object, pushed until it slips.
+
+:func:`grasp` takes a scenario and its exploration (a finished run's
+directory, or a fresh run), and for two shapes -- the exploration's final
+model and, as the reference, the true object where the exploration left
+it -- plans a whole-arm wrap (:func:`~octocosim.grasp.wrap_planning.plan_grasp`)
+at the scenario's first base pose, reports its torque-limited quality on
+the shape it was planned on and re-evaluated on the true object, and then
+executes it on the FMUs (:func:`~octocosim.run.grasp_trial.hold_test`)
+once per disturbance direction.  Each test starts from the straight arm
+and the object at rest at its final pose: the exploration's last base
+position is elsewhere, and the arm's base is put back where the plan
+assumes it.
+
+The disturbance rate is the same for both plans: the force the base motor
+alone could hold at the object's distance, ``tau_max_1 / |r|``, reached in
+``grasp.ramp_time``.  The predicted hold per direction is the
+:meth:`~octocosim.grasp.wrench_quality.GraspWrenchSet.max_disturbance` of
+the planned configuration on the true object (friction ``contact.mu`` of
+the object file).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..physics.arm import arm_parameter
+
+__all__ = ["GraspReport", "PlannedGrasp", "grasp", "resolve_grasp_settings"]
+
+
+@dataclass
+class PlannedGrasp:
+    """One shape's plan, its quality and its disturbance tests.
+
+    Parameters
+    ----------
+    shape : str
+        ``'model'`` or ``'truth'``.
+    polygon : shapely Polygon
+        The shape planned on, world frame.
+    q : ndarray, shape (n,)
+        The planned wrap, rad.
+    q_reference : ndarray, shape (n,)
+        The wrap planned on the shape shrunk by ``grasp.squeeze``: the reference executed, rad.
+    quality : float
+        Torque-limited Ferrari-Canny epsilon on the shape planned on, N.
+    quality_on_truth : float
+        The same configuration's epsilon re-evaluated on the true object, N.
+    contact_links : list of int
+        Links in contact with the shape planned on.
+    predicted : list of float
+        The largest force along each direction the plan resists on the true object, N.
+    holds : list of octocosim.run.grasp_trial.HoldResult
+        The disturbance tests, one per direction.
+    success : bool
+        Whether both plans' optimisations converged.
+    """
+
+    shape: str
+    polygon: object
+    q: np.ndarray
+    q_reference: np.ndarray
+    quality: float
+    quality_on_truth: float
+    contact_links: list
+    predicted: list
+    holds: list = field(default_factory=list)
+    success: bool = True
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary."""
+        return {"shape": self.shape, "success": self.success, "quality_N": self.quality,
+                "quality_on_truth_N": self.quality_on_truth, "contact_links": self.contact_links,
+                "q": self.q.tolist(), "q_reference": self.q_reference.tolist(), "predicted_N": self.predicted,
+                "holds": [h.to_dict() for h in self.holds]}
+
+
+@dataclass
+class GraspReport:
+    """The grasp on the model beside the grasp on the true object.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name.
+    object_pose : tuple
+        Where the object lay for the grasp, m and rad.
+    directions : list of float
+        Disturbance directions, rad.
+    table_hold : float
+        What the table's friction alone holds, N.
+    model, truth : PlannedGrasp
+        The two plans.
+    settings : dict
+        The grasp settings used, ``auto`` resolved.
+    wall_time : float
+        Seconds.
+    scene : octocosim.run.scene.Scene
+        The arm and object used (for the figures).
+    """
+
+    scenario: str
+    object_pose: tuple
+    directions: list
+    table_hold: float
+    model: PlannedGrasp
+    truth: PlannedGrasp
+    settings: dict
+    wall_time: float = 0.0
+    scene: object = field(default=None, repr=False)
+
+    @property
+    def ratios(self) -> list:
+        """Force held by the model's grasp over the true shape's grasp, per direction."""
+        return [m.held / t.held if t.held > 0 else math.nan for m, t in zip(self.model.holds, self.truth.holds)]
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary (``grasp.json``)."""
+        return {"scenario": self.scenario, "object_pose": list(self.object_pose), "directions_rad": self.directions,
+                "table_hold_N": self.table_hold, "settings": self.settings, "held_ratio_model_to_truth": self.ratios,
+                "model": self.model.to_dict(), "truth": self.truth.to_dict(), "wall_time_s": self.wall_time}
+
+
+def resolve_grasp_settings(scene):
+    """``scenario.grasp`` with its ``auto`` fields resolved from the arm.
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The scenario's arm and object.
+
+    Returns
+    -------
+    GraspConfig
+        ``squeeze``: 0.2 link radii; ``approach_time``: filled in later per plan (left ``'auto'``).
+    """
+    g = scene.scenario.grasp
+    if g.squeeze == "auto":
+        g = g.model_copy(update={"squeeze": 0.2 * float(np.max(scene.radius))})
+    return g
+
+
+def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp:
+    from ..grasp.wrap_planning import evaluate_grasp, plan_grasp
+
+    arm = scene.arm
+    plan = plan_grasp(arm, polygon, mu=mu)
+    inner_poly = polygon.buffer(-settings.squeeze, join_style=2) if settings.squeeze > 0 else polygon
+    inner = plan_grasp(arm, inner_poly, mu=mu) if settings.squeeze > 0 else plan
+    on_truth = evaluate_grasp(arm, plan.q, truth, mu=mu)
+    W = on_truth.wrench_set
+    predicted = [float(W.max_disturbance([math.cos(a), math.sin(a), 0.0]).scale) if on_truth.contacts else 0.0
+                 for a in directions]
+    return PlannedGrasp(name, polygon, plan.q, inner.q, float(plan.quality), float(on_truth.epsilon),
+                        plan.model.contact_links, predicted, success=bool(plan.success and inner.success))
+
+
+def grasp(scenario, model=None, object_pose=None, directions=None, progress: bool = False) -> GraspReport:
+    """Plan, execute and load the grasp on the exploration's model and on the true object.
+
+    Parameters
+    ----------
+    scenario : octocosim.files.scenario.Scenario
+        The scenario (its ``grasp`` section).
+    model : shapely Polygon, optional
+        The exploration's final model, world frame (e.g. from a finished run's directory, as
+        :func:`octocosim.results.grasp_figures.grasp_cli` reads it).  Without it the exploration runs first.
+    object_pose : (x, y, heading), optional
+        Where the exploration left the object (with `model`).
+    directions : list of float, optional
+        Disturbance directions, rad; default ``grasp.directions``.
+    progress : bool
+        Print a line per test.
+
+    Returns
+    -------
+    GraspReport
+    """
+    from ..errors import OctocosimError
+    from .grasp_trial import hold_test, table_hold
+    from .scene import Scene
+
+    wall = time.perf_counter()
+    if model is not None:
+        if object_pose is None:
+            raise ValueError("grasp: a model needs the object_pose the exploration left the object at")
+        pose = tuple(float(v) for v in object_pose)
+    else:
+        from .scenario_run import simulate
+
+        res = simulate(scenario, progress=progress)
+        recs = [r for r in res.reconstructions if "polygon" in r]
+        if not recs:
+            raise OctocosimError(f"{scenario.name}: the exploration produced no model to grasp")
+        model, pose = recs[-1]["polygon"], tuple(res.final_object_pose)
+    scene = Scene(scenario.with_changes(**{"simulation.mode": scenario.grasp.coupling}))
+    settings = resolve_grasp_settings(scene)
+    dirs = list(settings.directions if directions is None else directions)
+    truth = scene.object_spec.polygon(pose)
+    mu = float(dict(scene.object_spec.parameter_items(1, 0.01))["contact_mu"])
+    plans = [_plan(scene, name, poly, truth, mu, settings, dirs) for name, poly in (("model", model),
+                                                                                      ("truth", truth))]
+    lever = float(np.hypot(*(np.asarray(truth.centroid.coords[0]) - np.asarray(scenario.base_pose[:2]))))
+    scale = float(arm_parameter(scene.arm, "torque_limit")[0]) / max(lever, 1e-6)
+    rate = scale / settings.ramp_time
+    table = table_hold(scene.object_spec)
+    for p in plans:
+        approach = (settings.approach_time if settings.approach_time != "auto"
+                    else scene.move_time(np.zeros(scene.n), p.q_reference))
+        run = settings.model_copy(update={"approach_time": approach})
+        for a, pred in zip(dirs, plans[1].predicted):
+            top = 1.5 * max(pred, scale) + table
+            h = hold_test(scene, p.q_reference, pose, a, rate, top, run)
+            p.holds.append(h)
+            if progress:
+                print(f"{p.shape}: {math.degrees(a):6.1f} deg held {h.held:.3f} N ({h.reason}), "
+                      f"predicted {pred:.3f} N", flush=True)
+    used = {**settings.model_dump(), "ramp_rate_N_per_s": rate, "contact_mu": mu}
+    return GraspReport(scenario.name, pose, dirs, table, plans[0], plans[1], used, time.perf_counter() - wall,
+                       scene)
+

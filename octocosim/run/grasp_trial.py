@@ -1,0 +1,272 @@
+"""A planned grasp closed on the FMUs and loaded until the object slips.
+
+:func:`hold_test` starts a fresh coupled simulation with the arm straight
+at the scenario's first base pose and the object where the exploration left
+it, runs the control loop (:class:`~octocosim.run.loop.ControlLoop`) with a
+:class:`~octocosim.grasp.grasp_schedule.GraspSchedule` in place of the
+Octograsp sequence, and, once the grasp holds, ramps an external force on
+the object's centroid through the object FMU's ``disturbance.fx/fy``
+inputs (:class:`DisturbanceRamp`, an observer of the loop).  The object
+*slips* when it has moved more than ``slip_distance`` or turned more than
+``slip_turn`` from where the disturbance found it; the force held is the
+ramp's value at the last period before that.  The table's friction on the
+object (``mu m g``) holds part of it in any case; :func:`table_hold` gives
+that part for comparison.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["DisturbanceRamp", "HoldResult", "NoDetection", "hold_test", "table_hold"]
+
+
+class NoDetection:
+    """The detector signal of a grasp: none (links stop on contact through their joint springs)."""
+
+    def measure(self, q, qd, tau):
+        """No errors: nothing is detected during a grasp.
+
+        Parameters
+        ----------
+        q, qd, tau : ndarray
+            The measured joint angles, rates and torques (unused).
+        """
+        return None
+
+    def restart(self, q, qd, tau, controller_state) -> None:
+        """Nothing to restart.
+
+        Parameters
+        ----------
+        q, qd, tau : ndarray
+            The measured state (unused).
+        controller_state : ndarray
+            The controller's state (unused).
+        """
+
+    def advance(self, q_ref, qd_ref, qdd_ref, sweeping: bool) -> None:
+        """Nothing to predict.
+
+        Parameters
+        ----------
+        q_ref, qd_ref, qdd_ref : ndarray
+            The references (unused).
+        sweeping : bool
+            Whether a sweep runs (never, in a grasp).
+        """
+
+
+@dataclass
+class HoldResult:
+    """What one disturbance test measured.
+
+    Parameters
+    ----------
+    direction : float
+        Direction of the disturbance force in the world frame, rad.
+    held : float
+        The largest force held within the slip bounds, N.
+    reason : str
+        ``'translation'``, ``'rotation'`` (which bound ended it) or ``'limit'`` (the ramp reached its
+        largest force without a slip).
+    displacement, turn : float
+        The object's motion from the start of the disturbance when it ended, m and rad.
+    grip_offset, grip_turn : float
+        How far the approach and the squeeze moved the object before the disturbance, m and rad.
+    contact_forces : ndarray, shape (n, 2)
+        Each link's contact force on the object at the last period held, world frame, N.
+    hold_pose : ndarray, shape (3,)
+        The object's pose when the disturbance started.
+    q_held : ndarray, shape (n,)
+        The arm's configuration when the disturbance started, rad.
+    trace : dict of ndarray
+        ``t``, ``force``, ``displacement``, ``turn`` every 10 ms of the ramp.
+    sim_time, wall_time : float
+        Simulated and wall-clock seconds of the test.
+    """
+
+    direction: float
+    held: float
+    reason: str
+    displacement: float
+    turn: float
+    grip_offset: float
+    grip_turn: float
+    contact_forces: np.ndarray
+    hold_pose: np.ndarray
+    q_held: np.ndarray
+    trace: dict = field(default_factory=dict, repr=False)
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+
+    @property
+    def contact_links(self) -> list[int]:
+        """Links (1-based) pressing on the object at the last period held."""
+        return [int(i) + 1 for i in np.nonzero(np.hypot(*self.contact_forces.T) > 1e-3)[0]]
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary (no trace)."""
+        return {"direction_rad": self.direction, "held_N": self.held, "reason": self.reason,
+                "displacement_m": self.displacement, "turn_rad": self.turn, "grip_offset_m": self.grip_offset,
+                "grip_turn_rad": self.grip_turn, "contact_links": self.contact_links,
+                "contact_forces_N": self.contact_forces.tolist(), "sim_time_s": self.sim_time,
+                "wall_time_s": self.wall_time}
+
+
+class DisturbanceRamp:
+    """Observer: ramps the disturbance force once the grasp holds, and watches for the slip.
+
+    Parameters
+    ----------
+    sim : CoSimulation or ModelExchangeSimulation
+        The coupled FMUs; the object's ``disturbance.fx/fy`` inputs are set each period.
+    layout : octocosim.physics.signals.ObjectLayout
+        Where the object's pose and contact forces lie in its outputs.
+    t_start : float
+        Time the ramp starts, s.
+    direction : float
+        Direction of the force, world frame, rad.
+    rate : float
+        N/s.
+    max_force : float
+        The ramp stops growing here (and the test ends as ``'limit'``), N.
+    slip_distance, slip_turn : float
+        Motion from the start of the ramp that counts as a slip, m and rad.
+    """
+
+    def __init__(self, sim, layout, t_start: float, direction: float, rate: float, max_force: float,
+                 slip_distance: float, slip_turn: float):
+        self.sim, self.layout = sim, layout
+        self.t_start, self.rate, self.max_force = float(t_start), float(rate), float(max_force)
+        self.unit = np.array([np.cos(direction), np.sin(direction)])
+        self.slip_distance, self.slip_turn = float(slip_distance), float(slip_turn)
+        names = sim.obj.input_names
+        self._idx = [names.index("disturbance.fx"), names.index("disturbance.fy")]
+        self.start_pose = None
+        self.held, self.reason, self.done = 0.0, "", False
+        self.motion = (0.0, 0.0)
+        self.forces = None
+        self._trace: list = []
+        self._next_trace = self.t_start
+
+    def observe(self, period, loop) -> None:
+        """Set this period's force; end the test at a slip or at the largest force.
+
+        Parameters
+        ----------
+        period : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop (unused).
+        """
+        if period.t < self.t_start:
+            return
+        lay = self.layout
+        pose = period.object_outputs[lay.pose]
+        if self.start_pose is None:
+            self.start_pose = pose.copy()
+        moved = float(np.hypot(*(pose[:2] - self.start_pose[:2])))
+        turned = float(abs(pose[2] - self.start_pose[2]))
+        force = min(self.rate * (period.t - self.t_start), self.max_force)
+        if period.t >= self._next_trace:
+            self._trace.append((period.t, force, moved, turned))
+            self._next_trace += 0.01
+        if moved > self.slip_distance or turned > self.slip_turn:
+            self.reason = "translation" if moved > self.slip_distance else "rotation"
+            self.done = True
+        elif force >= self.max_force:
+            self.reason, self.done = "limit", True
+        if self.done:
+            self.motion = (moved, turned)
+            return
+        self.held = force
+        # the outputs are the forces on the links; the object feels their opposites
+        self.forces = -period.object_outputs[lay.forces].reshape(-1, 2)
+        self.sim.obj.inputs[self._idx] = force * self.unit
+
+    @property
+    def trace(self) -> dict:
+        """The ramp every 10 ms: ``t``, ``force``, ``displacement``, ``turn``."""
+        a = np.array(self._trace).reshape(-1, 4)
+        return {"t": a[:, 0], "force": a[:, 1], "displacement": a[:, 2], "turn": a[:, 3]}
+
+
+def table_hold(spec) -> float:
+    """The force the table's friction alone holds the object against, ``mu m g`` (N).
+
+    Parameters
+    ----------
+    spec : octocosim.files.object_file.ObjectSpec
+        The object.
+
+    Examples
+    --------
+    >>> from octocosim.files.object_file import ObjectSpec
+    >>> spec = ObjectSpec.from_dict({"name": "sq", "mass": 0.2, "shape": {"kind": "square", "side": 0.1},
+    ...                              "table": {"mu": 0.3}})
+    >>> round(table_hold(spec), 4)
+    0.5886
+    """
+    p = dict(spec.parameter_items(1, 0.01))
+    return float(p["table_mu"] * p["mass"] * p["gravity"])
+
+
+def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_force: float,
+              settings) -> HoldResult:
+    """Close the grasp `q_target` on the object at `object_pose`, then push it along `direction` until it slips.
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The scenario's arm and object, with the coupling the grasp uses (``grasp.coupling``).
+    q_target : array_like, shape (n,)
+        The reference wrap (planned on the shrunk model), rad.
+    object_pose : (x, y, heading)
+        Where the object lies, m and rad.
+    direction : float
+        Direction of the disturbance force, world frame, rad.
+    rate : float
+        Ramp rate, N/s.
+    max_force : float
+        Largest force of the ramp, N.
+    settings : octocosim.files.scenario.GraspConfig
+        ``approach_time``, ``settle_time``, ``hold_frequency``, ``hold_rate``, ``slip_distance``,
+        ``slip_turn`` (resolved: no ``auto``).
+
+    Returns
+    -------
+    HoldResult
+    """
+    from ..controller.impedance import JointImpedanceController
+    from ..grasp.grasp_schedule import GraspSchedule, hold_gains
+    from .loop import ControlLoop
+
+    wall = time.perf_counter()
+    q_target = np.asarray(q_target, float)
+    base_gains = scene.controller()[0].gains
+    gains = hold_gains(scene.arm, q_target, base_gains, settings.hold_frequency)
+    ctrl = JointImpedanceController(scene.arm, gains, scene.h, feed_forward=scene.scenario.controller.feed_forward)
+    q0 = np.zeros(scene.n)
+    sim = scene.simulation(scene.scenario.base_pose, q0, object_pose)
+    try:
+        if not hasattr(sim, "obj"):
+            raise ValueError(f"grasp.coupling: the disturbance test needs the FMUs, not {scene.scenario.simulation.mode!r}")
+        schedule = GraspSchedule(q0, q_target, settings.approach_time, settings.settle_time, settings.hold_rate,
+                                 gains, scene.h)
+        ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
+                               settings.slip_distance, settings.slip_turn)
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [ramp], compiled=False)
+        while not ramp.done:
+            loop.period()
+        start = ramp.start_pose
+        grip = start - np.asarray(object_pose, float)
+        return HoldResult(float(direction), ramp.held, ramp.reason, ramp.motion[0], ramp.motion[1],
+                          float(np.hypot(*grip[:2])), float(abs(grip[2])),
+                          ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
+                          schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall)
+    finally:
+        scene.free(sim)
