@@ -161,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                         "or results/<scenario name>)")
     s.add_argument("--directions", type=_directions, default=None, metavar="A,B,...",
                    help="disturbance directions, rad (default grasp.directions)")
+    s.add_argument("--set", action="append", type=_key_value, metavar="FIELD=VALUE",
+                   help="override a scenario field, e.g. grasp.ramp_time=2 (repeatable)")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     s.set_defaults(func=_cmd_grasp)
 

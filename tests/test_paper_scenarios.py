@@ -76,6 +76,27 @@ def cuboid_run(tmp_path_factory):
 
 
 @pytest.mark.xdist_group("cuboid")
+def test_cuboid_30link_grasp_on_the_reconstruction_holds_half_of_what_the_true_shapes_holds(cuboid_run, tmp_path):
+    """Issue 18: plan on the run's final model and on the truth, close both on the FMUs, push until slip.
+
+    One direction (away from the arm, the weakest measured) and a ramp twice the default's pace keep
+    it to about a minute; both plans meet the same ramp, so their ratio is fair.
+    """
+    _, _, out = cuboid_run
+    status = main(["grasp", str(SCENARIOS / "cuboid_30link.yaml"), "--run", str(out), "-o", str(tmp_path),
+                   "--directions", "1.5708", "--set", "grasp.ramp_time=2", "--set", "grasp.settle_time=0.5", "-q"])
+    assert status == 0
+    g = json.loads((tmp_path / "grasp.json").read_text())
+    assert g["model"]["success"] and g["truth"]["success"]
+    for m, t in zip(g["model"]["holds"], g["truth"]["holds"]):
+        # held: the largest force with the object within 5 mm and 0.05 rad of where the push found it
+        assert m["held_N"] >= 0.5 * t["held_N"]
+        assert m["held_N"] > 2 * g["table_hold_N"]
+        assert m["grip_offset_m"] < 5e-3 and m["grip_turn_rad"] < 0.05
+    assert (tmp_path / "grasp.png").stat().st_mode & 0o044 == 0o044
+
+
+@pytest.mark.xdist_group("cuboid")
 def test_cuboid_30link_error_falls_with_each_position_and_ends_within_the_paper(cuboid_run):
     # Paper Section 6.1: 19.9 % after the first position, 9 % at the third attempt (the first
     # from the second position), 4 % after all six.  Measured here: 9.9, 8.3, 6.3, 6.4, 1.9,

@@ -286,9 +286,17 @@ class GraspConfig(_Strict):
     squeeze: Union[Annotated[float, Field(ge=0.0, le=0.05)], Literal["auto"]] = Field(
         "auto", description="the reference wrap is planned on the model shrunk by this depth, so every planned "
                             "link meets the object first and presses on it, m (auto: 0.2 link radii)")
+    clearance: Union[Annotated[float, Field(ge=0.0, le=0.2)], Literal["auto"]] = Field(
+        "auto", description="the pre-grasp is the wrap planned on the model grown by this clearance, m (0: no "
+                            "pre-grasp; auto: one link radius)")
     approach_time: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
-        "auto", description="duration of the move to the grasp, s (auto: the shortest within "
+        "auto", description="duration of the move to the pre-grasp, s (auto: the shortest within "
                             "sequence.torque_budget)")
+    close_time: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
+        "auto", description="duration of the move from the pre-grasp to the grasp, s (auto: the links close "
+                            "their clearance and squeeze at 1 cm/s)")
+    preload: float = Field(0.3, ge=0.0, le=0.9, description="internal squeeze ramped in while settling, as the "
+                           "fraction of the largest one the torque limits allow on the planned contacts")
     settle_time: PositiveFloat = Field(1.0, le=100.0, description="hold of the grasp before the disturbance, s")
     hold_frequency: PositiveFloat = Field(25.0, le=200.0, description="natural frequency of every joint's "
                                           "impedance while grasping, rad/s")

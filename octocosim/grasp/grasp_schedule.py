@@ -4,16 +4,27 @@ A planned grasp is executed by the arm's own impedance controller
 (:mod:`octocosim.controller.impedance`), driven by :class:`GraspSchedule`
 in place of the Octograsp sequence:
 
-1. **Approach**: a minimum-jerk joint move from the straight arm to the
-   reference configuration, every joint at once, in the shortest time the
-   sequence's torque budget allows.  The reference is a wrap planned on
+1. **Approach**: a minimum-jerk joint move from the straight arm to a
+   *pre-grasp*, the wrap planned on the model grown by a clearance, every
+   joint at once, in the shortest time the sequence's torque budget allows;
+   then, as slowly as the contacts need, a second minimum-jerk move from
+   the pre-grasp to the reference, so that the links close on the object
+   from a few millimetres away instead of sweeping onto it from the
+   straight arm (measured on the cuboid: a direct move hit it with the
+   distal links and pushed it 15 mm).  The reference is a wrap planned on
    the model *shrunk* by a small depth: every planned link then meets the
    object before its reference does, stops there against its joint spring
    (the impedance law is what makes a link yield to a contact), and the
    springs' deflection is the squeeze.  The preload is thus set by
    geometry, the same on every link, and needs no force sensing.
 2. **Settle**: the reference is held until the arm and the object are at
-   rest.
+   rest, while an optional *preload* -- the joint torques of the largest
+   internal squeeze of the planned contacts
+   (:meth:`~octocosim.grasp.wrench_quality.GraspWrenchSet.max_squeeze`,
+   zero net wrench on the object), scaled -- is ramped in as a spring
+   offset over the first half of it.  Friction at a contact can only hold
+   what its normal force allows; the geometric squeeze alone presses
+   lightly and unevenly.
 3. **Hold**: the reference integrates the joint error from where the arm
    settled, ``q_ref += h rate (q_held - q)``, bounded so that the spring
    never asks more than the motor's torque limit.  The joint springs alone
@@ -106,7 +117,7 @@ class GraspSchedule:
     q_target : array_like, shape (n,)
         The reference wrap (planned on the shrunk model), rad.
     approach_time : float
-        Duration of the approach, s.
+        Duration of the move to the pre-grasp (to `q_target` without one), s.
     settle_time : float
         Hold of the reference before the integral starts, s.
     hold_rate : float
@@ -115,6 +126,13 @@ class GraspSchedule:
         The controller's gains: the integral's bound is ``torque_limit / stiffness``.
     h : float
         Control period, s.
+    q_pre : array_like, shape (n,), optional
+        The pre-grasp, rad; none by default.
+    close_time : float
+        Duration of the move from the pre-grasp to `q_target`, s.
+    preload : array_like, shape (n,), optional
+        Joint torques of an internal squeeze, N.m, ramped in over the settle time and kept while
+        holding (added to the spring's reference as ``preload / stiffness``).
 
     Examples
     --------
@@ -133,12 +151,22 @@ class GraspSchedule:
     moving_joint = -1
 
     def __init__(self, q_start, q_target, approach_time: float, settle_time: float, hold_rate: float, gains,
-                 h: float):
+                 h: float, q_pre=None, close_time: float = 0.0, preload=None):
         self.q_start = np.asarray(q_start, float).copy()
         self.q_target = np.asarray(q_target, float).copy()
-        self.approach_time, self.settle_time = float(approach_time), float(settle_time)
+        self.settle_time = float(settle_time)
+        # the moves: (start time, duration, from, to)
+        if q_pre is None:
+            self._moves = [(0.0, float(approach_time), self.q_start, self.q_target)]
+        else:
+            pre = np.asarray(q_pre, float).copy()
+            self._moves = [(0.0, float(approach_time), self.q_start, pre),
+                           (float(approach_time), float(close_time), pre, self.q_target)]
+        self.approach_time = sum(m[1] for m in self._moves)
         self.hold_rate, self.h = float(hold_rate), float(h)
         self._slack = np.asarray(gains.torque_limit, float) / np.asarray(gains.stiffness, float)
+        self._offset = (np.zeros_like(self.q_target) if preload is None
+                        else np.asarray(preload, float) / np.asarray(gains.stiffness, float))
         self._zero = np.zeros_like(self.q_target)
         self.q_held = None
         self._ref = self.q_target.copy()
@@ -167,16 +195,19 @@ class GraspSchedule:
             The detector's errors (the loop's interface).
         """
         if t < self.approach_time:
-            b, bd, bdd = minimum_jerk(t / self.approach_time)
-            d = self.q_target - self.q_start
-            T = self.approach_time
-            return self.q_start + b * d, bd / T * d, bdd / T ** 2 * d
+            t0, T, a, b_ = next(m for m in self._moves if t < m[0] + m[1])
+            b, bd, bdd = minimum_jerk((t - t0) / T)
+            d = b_ - a
+            return a + b * d, bd / T * d, bdd / T ** 2 * d
         if t < self.hold_start:
             self.stage = "settle"
-            return self.q_target, self._zero, self._zero
+            b = minimum_jerk(2.0 * (t - self.approach_time) / self.settle_time)[0]
+            return self.q_target + b * self._offset, self._zero, self._zero
         if self.q_held is None:
             self.stage = "hold"
             self.q_held = np.array(q, float)
         ref = self._ref + self.h * self.hold_rate * (self.q_held - q)
-        self._ref = np.clip(ref, q - self._slack, q + self._slack)
-        return self._ref, self._zero, self._zero
+        # the integral holds the joints where they settled; the preload's spring offset rides on top
+        lo, hi = q - self._slack - self._offset, q + self._slack - self._offset
+        self._ref = np.clip(ref, lo, hi)
+        return self._ref + self._offset, self._zero, self._zero

@@ -102,7 +102,8 @@ def grasp_cli(args) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``scenario``, ``run`` (a finished run's directory or None), ``output``, ``directions``, ``quiet``.
+        ``scenario``, ``run`` (a finished run's directory or None), ``output``, ``directions``, ``set``
+        (field overrides), ``quiet``.
     """
     import os
 
@@ -111,7 +112,7 @@ def grasp_cli(args) -> int:
     from ..run.grasp_run import grasp
     from .reader import load_results
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, dict(getattr(args, "set", None) or []))
     model = pose = None
     if args.run is not None:
         res = load_results(args.run)

@@ -55,6 +55,15 @@ class PlannedGrasp:
         Links in contact with the shape planned on.
     predicted : list of float
         The largest force along each direction the plan resists on the true object, N.
+    q_pre : ndarray, shape (n,) or None
+        The pre-grasp, planned on the shape grown by ``grasp.clearance``, rad.
+    approach_clearance : float
+        The smallest clearance between the links and the true object along the move from the
+        straight arm to the pre-grasp (or to the reference without one), m; negative: the move sweeps
+        a link through the object.
+    preload : ndarray, shape (n,) or None
+        Joint torques of the squeeze: ``grasp.preload`` times the largest internal squeeze of the
+        contacts on the shape planned on, N.m.
     holds : list of octocosim.run.grasp_trial.HoldResult
         The disturbance tests, one per direction.
     success : bool
@@ -69,6 +78,9 @@ class PlannedGrasp:
     quality_on_truth: float
     contact_links: list
     predicted: list
+    q_pre: object = None
+    approach_clearance: float = math.nan
+    preload: object = None
     holds: list = field(default_factory=list)
     success: bool = True
 
@@ -76,7 +88,10 @@ class PlannedGrasp:
         """A JSON-ready summary."""
         return {"shape": self.shape, "success": self.success, "quality_N": self.quality,
                 "quality_on_truth_N": self.quality_on_truth, "contact_links": self.contact_links,
-                "q": self.q.tolist(), "q_reference": self.q_reference.tolist(), "predicted_N": self.predicted,
+                "q": self.q.tolist(), "q_reference": self.q_reference.tolist(),
+                "q_pre": None if self.q_pre is None else self.q_pre.tolist(),
+                "approach_clearance_m": self.approach_clearance, "predicted_N": self.predicted,
+                "preload_Nm": None if self.preload is None else self.preload.tolist(),
                 "holds": [h.to_dict() for h in self.holds]}
 
 
@@ -137,11 +152,20 @@ def resolve_grasp_settings(scene):
     Returns
     -------
     GraspConfig
-        ``squeeze``: 0.2 link radii; ``approach_time``: filled in later per plan (left ``'auto'``).
+        ``squeeze``: 0.2 link radii; ``clearance``: one link radius; ``close_time``: the links close
+        ``clearance + squeeze`` at 1 cm/s (at least 0.5 s); ``approach_time`` is filled in per plan
+        (left ``'auto'``).
     """
     g = scene.scenario.grasp
+    r = float(np.max(scene.radius))
+    update = {}
     if g.squeeze == "auto":
-        g = g.model_copy(update={"squeeze": 0.2 * float(np.max(scene.radius))})
+        update["squeeze"] = 0.2 * r
+    if g.clearance == "auto":
+        update["clearance"] = r
+    g = g.model_copy(update=update)
+    if g.close_time == "auto":
+        g = g.model_copy(update={"close_time": max((g.clearance + g.squeeze) / 0.01, 0.5)})
     return g
 
 
@@ -152,12 +176,32 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
     plan = plan_grasp(arm, polygon, mu=mu)
     inner_poly = polygon.buffer(-settings.squeeze, join_style=2) if settings.squeeze > 0 else polygon
     inner = plan_grasp(arm, inner_poly, mu=mu) if settings.squeeze > 0 else plan
+    pre = plan_grasp(arm, polygon.buffer(settings.clearance, join_style=2), mu=mu).q if settings.clearance > 0 else None
     on_truth = evaluate_grasp(arm, plan.q, truth, mu=mu)
     W = on_truth.wrench_set
     predicted = [float(W.max_disturbance([math.cos(a), math.sin(a), 0.0]).scale) if on_truth.contacts else 0.0
                  for a in directions]
+    preload = None
+    if settings.preload > 0 and plan.model.contacts:
+        # the arm knows the shape it planned on, not the truth: the squeeze is that shape's
+        preload = settings.preload * plan.model.wrench_set.max_squeeze().torques
     return PlannedGrasp(name, polygon, plan.q, inner.q, float(plan.quality), float(on_truth.epsilon),
-                        plan.model.contact_links, predicted, success=bool(plan.success and inner.success))
+                        plan.model.contact_links, predicted, pre, _path_clearance(arm, truth, inner.q if pre is None
+                                                                                  else pre, scene.radius),
+                        preload, success=bool(plan.success and inner.success))
+
+
+def _path_clearance(arm, polygon, q_end, radius, samples: int = 40) -> float:
+    """Smallest capsule clearance to `polygon` along the straight joint path from the straight arm to `q_end`, m."""
+    from shapely import distance
+    from shapely.geometry import LineString
+
+    r = float(np.max(radius))
+    worst = math.inf
+    for s in np.linspace(0.0, 1.0, samples + 1):
+        pts = np.asarray(arm.link_points(s * np.asarray(q_end, float)))
+        worst = min(worst, float(distance(polygon, LineString(pts))) - r)
+    return worst
 
 
 def grasp(scenario, model=None, object_pose=None, directions=None, progress: bool = False) -> GraspReport:
@@ -211,11 +255,11 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
     table = table_hold(scene.object_spec)
     for p in plans:
         approach = (settings.approach_time if settings.approach_time != "auto"
-                    else scene.move_time(np.zeros(scene.n), p.q_reference))
+                    else scene.move_time(np.zeros(scene.n), p.q_reference if p.q_pre is None else p.q_pre))
         run = settings.model_copy(update={"approach_time": approach})
         for a, pred in zip(dirs, plans[1].predicted):
             top = 1.5 * max(pred, scale) + table
-            h = hold_test(scene, p.q_reference, pose, a, rate, top, run)
+            h = hold_test(scene, p.q_reference, pose, a, rate, top, run, q_pre=p.q_pre, preload=p.preload)
             p.holds.append(h)
             if progress:
                 print(f"{p.shape}: {math.degrees(a):6.1f} deg held {h.held:.3f} N ({h.reason}), "

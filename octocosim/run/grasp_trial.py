@@ -216,7 +216,7 @@ def table_hold(spec) -> float:
 
 
 def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_force: float,
-              settings) -> HoldResult:
+              settings, q_pre=None, preload=None) -> HoldResult:
     """Close the grasp `q_target` on the object at `object_pose`, then push it along `direction` until it slips.
 
     Parameters
@@ -234,8 +234,12 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     max_force : float
         Largest force of the ramp, N.
     settings : octocosim.files.scenario.GraspConfig
-        ``approach_time``, ``settle_time``, ``hold_frequency``, ``hold_rate``, ``slip_distance``,
-        ``slip_turn`` (resolved: no ``auto``).
+        ``approach_time``, ``close_time``, ``settle_time``, ``hold_frequency``, ``hold_rate``,
+        ``slip_distance``, ``slip_turn`` (resolved: no ``auto``).
+    q_pre : array_like, shape (n,), optional
+        The pre-grasp the arm moves to first, rad.
+    preload : array_like, shape (n,), optional
+        Joint torques of the squeeze ramped in while settling, N.m.
 
     Returns
     -------
@@ -256,7 +260,8 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
         if not hasattr(sim, "obj"):
             raise ValueError(f"grasp.coupling: the disturbance test needs the FMUs, not {scene.scenario.simulation.mode!r}")
         schedule = GraspSchedule(q0, q_target, settings.approach_time, settings.settle_time, settings.hold_rate,
-                                 gains, scene.h)
+                                 gains, scene.h, q_pre=q_pre, close_time=settings.close_time,
+                                 preload=preload)
         ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
                                settings.slip_distance, settings.slip_turn)
         loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [ramp], compiled=False)

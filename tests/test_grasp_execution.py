@@ -1,0 +1,83 @@
+"""The grasp executed on the FMUs (issue 18): the disturbance test, the true square's grasp, the CLI.
+
+The grasp planned on the cuboid_30link reconstruction is in tests/test_paper_scenarios.py, beside
+the session's full cuboid run it needs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from reference import MODELS, SCENARIOS
+
+from octocosim.cli import main
+from octocosim.files.scenario import load_scenario
+from octocosim.run.grasp_run import _plan, resolve_grasp_settings
+from octocosim.run.grasp_trial import hold_test, table_hold
+from octocosim.run.scene import Scene
+
+SQUARE_POSE = (0.75, 0.075, 0.0)  # beside the straight 30-link arm, 15 mm off its axis (tests/test_grasp_planning.py)
+
+
+def _scene(scenario, **changes):
+    sc = load_scenario(SCENARIOS / scenario, {"simulation.mode": "model-exchange", **changes})
+    return Scene(sc)
+
+
+def test_disturbance_alone_slips_the_object_at_the_table_friction():
+    """No grasp at all: the ramp moves the object once it passes mu m g (regularised Coulomb friction)."""
+    scene = _scene("square_4link.yaml", object_pose=[0.2, 0.45, 0.0])   # far beyond the straight arm's reach
+    settings = resolve_grasp_settings(scene).model_copy(update={"approach_time": 0.1, "settle_time": 0.2,
+                                                                "close_time": 0.1})
+    limit = table_hold(scene.object_spec)
+    rate = 0.2
+    h = hold_test(scene, np.zeros(scene.n), scene.scenario.object_pose, 0.3, rate, 3 * limit, settings)
+    assert h.reason == "translation" and h.contact_links == []
+    # the ramp passes mu m g, then the object needs a moment to slide 5 mm: a few tenths of a second
+    assert limit <= h.held <= limit + 0.6 * rate
+    assert h.grip_offset < 1e-6
+
+
+@pytest.fixture(scope="module")
+def square_grasp():
+    scene = _scene("cuboid_30link.yaml", object=str(MODELS / "square_200g.yaml"), object_pose=list(SQUARE_POSE))
+    settings = resolve_grasp_settings(scene)
+    truth = scene.object_spec.polygon(SQUARE_POSE)
+    mu = float(dict(scene.object_spec.parameter_items(1, 0.01))["contact_mu"])
+    dirs = [math.pi / 2]
+    plan = _plan(scene, "truth", truth, truth, mu, settings, dirs)
+    run = settings.model_copy(update={"approach_time": scene.move_time(np.zeros(scene.n), plan.q_pre)})
+    holds = [hold_test(scene, plan.q_reference, SQUARE_POSE, a, 1.0, 1.5 * p + 1.0, run, q_pre=plan.q_pre,
+                       preload=plan.preload)
+             for a, p in zip(dirs, plan.predicted)]
+    return scene, plan, holds
+
+
+@pytest.mark.parametrize("k", [0], ids=["push away from the arm"])
+def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_grasp, k):
+    scene, plan, holds = square_grasp
+    assert plan.success and plan.approach_clearance > 0.0
+    h, predicted = holds[k], plan.predicted[k]
+    assert predicted > 1.0
+    # the table holds mu m g of it whatever the grasp: the grasp must hold its prediction within 20 %
+    assert h.held >= 0.8 * predicted
+    assert h.held > 2 * table_hold(scene.object_spec)
+    # closing the grasp moved the object little (it turns the square by about 0.07 rad: the goal bounds only
+    # the motion while the disturbance is applied)
+    assert h.grip_offset < 5e-3 and h.grip_turn < 0.1
+
+
+def test_grasp_cli_refuses_a_run_without_a_model(tmp_path, capsys):
+    (tmp_path / "summary.json").write_text(json.dumps({"scenario": "square_4link", "status": "failed"}))
+    assert main(["grasp", str(SCENARIOS / "square_4link.yaml"), "--run", str(tmp_path), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no reconstruction.geojson" in err[0] and str(tmp_path) in err[0]
+
+
+def test_grasp_cli_refuses_bad_directions(capsys):
+    assert main(["grasp", str(SCENARIOS / "square_4link.yaml"), "--directions", "north"]) == 2
+    assert "north" in capsys.readouterr().err
