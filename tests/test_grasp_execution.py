@@ -16,7 +16,7 @@ from reference import MODELS, SCENARIOS
 
 from octocosim.cli import main
 from octocosim.files.scenario import load_scenario
-from octocosim.run.grasp_run import _plan, resolve_grasp_settings
+from octocosim.run.grasp_run import _plan, approach_time, resolve_grasp_settings
 from octocosim.run.grasp_trial import hold_test, table_hold
 from octocosim.run.scene import Scene
 
@@ -50,8 +50,9 @@ def square_grasp():
     mu = float(dict(scene.object_spec.parameter_items(1, 0.01))["contact_mu"])
     dirs = [math.pi / 2]
     plan = _plan(scene, "truth", truth, truth, mu, settings, dirs)
-    run = settings.model_copy(update={"approach_time": scene.move_time(np.zeros(scene.n), plan.q_pre)})
-    holds = [hold_test(scene, plan.q_reference, SQUARE_POSE, a, 1.0, 1.5 * p + 1.0, run, q_pre=plan.q_pre,
+    run = settings.model_copy(update={"approach_time": approach_time(scene, plan.q_pre)})
+    # pushed up to 80 % of the prediction: the test asks that it holds that much without slipping
+    holds = [hold_test(scene, plan.q_reference, SQUARE_POSE, a, 1.0, 0.8 * p, run, q_pre=plan.q_pre,
                        preload=plan.preload)
              for a, p in zip(dirs, plan.predicted)]
     return scene, plan, holds
@@ -63,8 +64,8 @@ def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_grasp, 
     assert plan.success and plan.approach_clearance > 0.0
     h, predicted = holds[k], plan.predicted[k]
     assert predicted > 1.0
-    # the table holds mu m g of it whatever the grasp: the grasp must hold its prediction within 20 %
-    assert h.held >= 0.8 * predicted
+    # the grasp holds its prediction within 20 % (the table holds mu m g of it whatever the grasp)
+    assert h.reason == "limit" and h.held >= 0.8 * predicted - 1e-9
     assert h.held > 2 * table_hold(scene.object_spec)
     # closing the grasp moved the object little (it turns the square by about 0.07 rad: the goal bounds only
     # the motion while the disturbance is applied)

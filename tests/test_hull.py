@@ -128,7 +128,10 @@ def test_invariant_under_scaling_about_origin(data, s):
     pts = _star_points(ang, r)
     res = inverse_convex_hull(pts, a, origin=[0, 0])
     res2 = inverse_convex_hull(pts * s, a, origin=[0, 0])
-    assert set(res.indices.tolist()) == set(res2.indices.tolist())
+    # the same shape, scaled (not always the same vertex indices: when points lie on one circle about the
+    # origin, as hypothesis found with every radius 1.0, rounding decides which of them the hull keeps as
+    # vertices and which it drops as lying on an edge)
+    assert _same_polygon(Polygon(np.asarray(res2.polygon.exterior.coords) / s), res.polygon)
 
 
 @settings(max_examples=60, deadline=None)

@@ -308,6 +308,17 @@ class JointImpedanceController:
         """Forget the torque loop's integral and previous error."""
         self._state[:] = 0.0
 
+    def set_gains(self, gains: ImpedanceGains) -> None:
+        """Use `gains` from the next period on (the compiled law takes them as an input).
+
+        Parameters
+        ----------
+        gains : ImpedanceGains
+            The new gains.
+        """
+        self.gains = gains
+        self._f.inputs[7][:] = gain_vector(gains, self.dt, self.feed_forward)
+
     @property
     def tau_des(self) -> np.ndarray:
         """Desired joint torque of the last period (feed-forward plus impedance)."""

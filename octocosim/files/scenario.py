@@ -285,13 +285,13 @@ class GraspConfig(_Strict):
         description="directions of the disturbance force on the object's centroid, world frame, rad")
     squeeze: Union[Annotated[float, Field(ge=0.0, le=0.05)], Literal["auto"]] = Field(
         "auto", description="the reference wrap is planned on the model shrunk by this depth, so every planned "
-                            "link meets the object first and presses on it, m (auto: 0.2 link radii)")
+                            "link meets the object first and presses on it, m (auto: 0.05 link radii)")
     clearance: Union[Annotated[float, Field(ge=0.0, le=0.2)], Literal["auto"]] = Field(
         "auto", description="the pre-grasp is the wrap planned on the model grown by this clearance, m (0: no "
                             "pre-grasp; auto: one link radius)")
     approach_time: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
         "auto", description="duration of the move to the pre-grasp, s (auto: the shortest within "
-                            "sequence.torque_budget)")
+                            "sequence.torque_budget with no joint faster than 0.5 rad/s)")
     close_time: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
         "auto", description="duration of the move from the pre-grasp to the grasp, s (auto: the links close "
                             "their clearance and squeeze at 1 cm/s)")

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..physics.arm import arm_parameter
 
-__all__ = ["GraspReport", "PlannedGrasp", "grasp", "resolve_grasp_settings"]
+__all__ = ["APPROACH_SPEED", "GraspReport", "PlannedGrasp", "approach_time", "grasp", "resolve_grasp_settings"]
 
 
 @dataclass
@@ -56,7 +56,8 @@ class PlannedGrasp:
     predicted : list of float
         The largest force along each direction the plan resists on the true object, N.
     q_pre : ndarray, shape (n,) or None
-        The pre-grasp, planned on the shape grown by ``grasp.clearance``, rad.
+        The pre-grasp, planned on the shape grown by ``grasp.clearance`` (at most half the straight
+        arm's gap to the shape; none if that is under 0.5 mm), rad.
     approach_clearance : float
         The smallest clearance between the links and the true object along the move from the
         straight arm to the pre-grasp (or to the reference without one), m; negative: the move sweeps
@@ -152,7 +153,7 @@ def resolve_grasp_settings(scene):
     Returns
     -------
     GraspConfig
-        ``squeeze``: 0.2 link radii; ``clearance``: one link radius; ``close_time``: the links close
+        ``squeeze``: 0.05 link radii; ``clearance``: one link radius; ``close_time``: the links close
         ``clearance + squeeze`` at 1 cm/s (at least 0.5 s); ``approach_time`` is filled in per plan
         (left ``'auto'``).
     """
@@ -160,7 +161,7 @@ def resolve_grasp_settings(scene):
     r = float(np.max(scene.radius))
     update = {}
     if g.squeeze == "auto":
-        update["squeeze"] = 0.2 * r
+        update["squeeze"] = 0.05 * r
     if g.clearance == "auto":
         update["clearance"] = r
     g = g.model_copy(update=update)
@@ -169,14 +170,46 @@ def resolve_grasp_settings(scene):
     return g
 
 
+#: Peak joint speed of the automatic approach, rad/s.
+APPROACH_SPEED = 0.5
+
+
+def approach_time(scene, q_end) -> float:
+    """The automatic approach time to `q_end` from the straight arm, s.
+
+    The shortest minimum-jerk move within ``sequence.torque_budget``
+    (:meth:`~octocosim.run.scene.Scene.move_time`), and no joint faster than
+    :data:`APPROACH_SPEED` at the profile's peak (1.875 times its mean):
+    the torque budget alone allowed 0.78 s for a 1.46 rad wrap of a cuboid,
+    whose held-joint springs then saturated and flung it.
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm.
+    q_end : array_like, shape (n,)
+        Where the move ends, rad.
+    """
+    q_end = np.asarray(q_end, float)
+    return max(scene.move_time(np.zeros(scene.n), q_end), 1.875 * float(np.max(np.abs(q_end))) / APPROACH_SPEED)
+
+
 def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp:
     from ..grasp.wrap_planning import evaluate_grasp, plan_grasp
 
+    from ..errors import OctocosimError
+
     arm = scene.arm
-    plan = plan_grasp(arm, polygon, mu=mu)
+    try:
+        plan = plan_grasp(arm, polygon, mu=mu)
+    except ValueError as e:
+        raise OctocosimError(f"{scene.scenario.name}: no grasp planned on the {name}: {e}") from None
     inner_poly = polygon.buffer(-settings.squeeze, join_style=2) if settings.squeeze > 0 else polygon
     inner = plan_grasp(arm, inner_poly, mu=mu) if settings.squeeze > 0 else plan
-    pre = plan_grasp(arm, polygon.buffer(settings.clearance, join_style=2), mu=mu).q if settings.clearance > 0 else None
+    # the pre-grasp's shape must leave the straight arm clear (the wrap starts from it): at most half the gap
+    gap = _path_clearance(arm, polygon, np.zeros(arm.n), scene.radius, samples=0)
+    clearance = min(settings.clearance, 0.5 * gap)
+    pre = plan_grasp(arm, polygon.buffer(clearance, join_style=2), mu=mu).q if clearance > 5e-4 else None
     on_truth = evaluate_grasp(arm, plan.q, truth, mu=mu)
     W = on_truth.wrench_set
     predicted = [float(W.max_disturbance([math.cos(a), math.sin(a), 0.0]).scale) if on_truth.contacts else 0.0
@@ -192,19 +225,23 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
 
 
 def _path_clearance(arm, polygon, q_end, radius, samples: int = 40) -> float:
-    """Smallest capsule clearance to `polygon` along the straight joint path from the straight arm to `q_end`, m."""
+    """Smallest capsule clearance to `polygon` along the straight joint path from the straight arm to `q_end`, m.
+
+    ``samples=0``: at `q_end` alone.
+    """
     from shapely import distance
     from shapely.geometry import LineString
 
     r = float(np.max(radius))
     worst = math.inf
-    for s in np.linspace(0.0, 1.0, samples + 1):
+    for s in np.linspace(1.0 if samples == 0 else 0.0, 1.0, samples + 1):
         pts = np.asarray(arm.link_points(s * np.asarray(q_end, float)))
         worst = min(worst, float(distance(polygon, LineString(pts))) - r)
     return worst
 
 
-def grasp(scenario, model=None, object_pose=None, directions=None, progress: bool = False) -> GraspReport:
+def grasp(scenario, model=None, object_pose=None, directions=None, progress: bool = False,
+          stop_model_at: float | None = None) -> GraspReport:
     """Plan, execute and load the grasp on the exploration's model and on the true object.
 
     Parameters
@@ -220,6 +257,10 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
         Disturbance directions, rad; default ``grasp.directions``.
     progress : bool
         Print a line per test.
+    stop_model_at : float, optional
+        End each test of the model's grasp once it holds this fraction of what the true shape's grasp
+        held in the same direction (reason ``'limit'``): a quicker check of the goal's ratio.  Default:
+        push it until it slips too.
 
     Returns
     -------
@@ -253,12 +294,14 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
     scale = float(arm_parameter(scene.arm, "torque_limit")[0]) / max(lever, 1e-6)
     rate = scale / settings.ramp_time
     table = table_hold(scene.object_spec)
-    for p in plans:
+    for p in (plans[1], plans[0]):  # the truth first: the model's tests may stop at a fraction of its holds
         approach = (settings.approach_time if settings.approach_time != "auto"
-                    else scene.move_time(np.zeros(scene.n), p.q_reference if p.q_pre is None else p.q_pre))
+                    else approach_time(scene, p.q_reference if p.q_pre is None else p.q_pre))
         run = settings.model_copy(update={"approach_time": approach})
-        for a, pred in zip(dirs, plans[1].predicted):
+        for k, (a, pred) in enumerate(zip(dirs, plans[1].predicted)):
             top = 1.5 * max(pred, scale) + table
+            if p.shape == "model" and stop_model_at is not None:
+                top = stop_model_at * plans[1].holds[k].held
             h = hold_test(scene, p.q_reference, pose, a, rate, top, run, q_pre=p.q_pre, preload=p.preload)
             p.holds.append(h)
             if progress:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DisturbanceRamp", "HoldResult", "NoDetection", "hold_test", "table_hold"]
+__all__ = ["DisturbanceRamp", "GainSwitch", "HoldResult", "NoDetection", "hold_test", "table_hold"]
 
 
 class NoDetection:
@@ -117,6 +117,37 @@ class HoldResult:
                 "wall_time_s": self.wall_time}
 
 
+class GainSwitch:
+    """Observer: the controller takes `gains` once the period's time reaches `t_switch`.
+
+    Parameters
+    ----------
+    controller : octocosim.controller.impedance.JointImpedanceController
+        The loop's controller.
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The gains from `t_switch` on.
+    t_switch : float
+        s.
+    """
+
+    def __init__(self, controller, gains, t_switch: float):
+        self.controller, self.gains, self.t_switch, self.done = controller, gains, float(t_switch), False
+
+    def observe(self, period, loop) -> None:
+        """Switch once, at the first period at or after `t_switch`.
+
+        Parameters
+        ----------
+        period : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop (unused).
+        """
+        if not self.done and period.t >= self.t_switch:
+            self.controller.set_gains(self.gains)
+            self.done = True
+
+
 class DisturbanceRamp:
     """Observer: ramps the disturbance force once the grasp holds, and watches for the slip.
 
@@ -136,11 +167,14 @@ class DisturbanceRamp:
         The ramp stops growing here (and the test ends as ``'limit'``), N.
     slip_distance, slip_turn : float
         Motion from the start of the ramp that counts as a slip, m and rad.
+    dwell : float
+        How long the largest force is kept on before the test ends as ``'limit'``, s.
     """
 
     def __init__(self, sim, layout, t_start: float, direction: float, rate: float, max_force: float,
-                 slip_distance: float, slip_turn: float):
+                 slip_distance: float, slip_turn: float, dwell: float = 0.5):
         self.sim, self.layout = sim, layout
+        self.dwell = float(dwell)
         self.t_start, self.rate, self.max_force = float(t_start), float(rate), float(max_force)
         self.unit = np.array([np.cos(direction), np.sin(direction)])
         self.slip_distance, self.slip_turn = float(slip_distance), float(slip_turn)
@@ -178,8 +212,8 @@ class DisturbanceRamp:
         if moved > self.slip_distance or turned > self.slip_turn:
             self.reason = "translation" if moved > self.slip_distance else "rotation"
             self.done = True
-        elif force >= self.max_force:
-            self.reason, self.done = "limit", True
+        elif period.t >= self.t_start + self.max_force / self.rate + self.dwell:
+            self.reason, self.done = "limit", True  # the largest force, held for the dwell without a slip
         if self.done:
             self.motion = (moved, turned)
             return
@@ -251,9 +285,11 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
 
     wall = time.perf_counter()
     q_target = np.asarray(q_target, float)
+    # the exploration's gains move the arm (they are stable in every configuration the Octograsp
+    # reaches); the stiffer hold gains take over once it has closed on the object
     base_gains = scene.controller()[0].gains
     gains = hold_gains(scene.arm, q_target, base_gains, settings.hold_frequency)
-    ctrl = JointImpedanceController(scene.arm, gains, scene.h, feed_forward=scene.scenario.controller.feed_forward)
+    ctrl = JointImpedanceController(scene.arm, base_gains, scene.h, feed_forward=scene.scenario.controller.feed_forward)
     q0 = np.zeros(scene.n)
     sim = scene.simulation(scene.scenario.base_pose, q0, object_pose)
     try:
@@ -264,7 +300,8 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                                  preload=preload)
         ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
                                settings.slip_distance, settings.slip_turn)
-        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [ramp], compiled=False)
+        switch = GainSwitch(ctrl, gains, schedule.approach_time)
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [switch, ramp], compiled=False)
         while not ramp.done:
             loop.period()
         start = ramp.start_pose
