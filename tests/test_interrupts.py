@@ -35,6 +35,13 @@ def _fmu_dirs(directory) -> list[str]:
     return [p.name for p in directory.iterdir() if p.name.startswith("octocosim-fmu-")]
 
 
+
+def _as_in_a_terminal():
+    """Ctrl-C as a terminal delivers it: a suite started in the background (``cmd &`` in a shell without
+    job control) hands its children SIGINT ignored, and octocosim rightly leaves an ignored signal ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signum, status, words", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGINT, 130, "Ctrl-C")],
                          ids=["SIGTERM", "SIGINT"])
 def test_a_signal_mid_run_leaves_the_summary_and_the_data_and_no_temporary_directory(tmp_path, signum, status,
@@ -44,7 +51,8 @@ def test_a_signal_mid_run_leaves_the_summary_and_the_data_and_no_temporary_direc
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "octocosim.cli", "run", SQUARE, "-o", str(out), *ONE_ATTEMPT],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            env={**os.environ, "TMPDIR": str(tmp), "PYTHONPATH": str(ROOT)})
+                            env={**os.environ, "TMPDIR": str(tmp), "PYTHONPATH": str(ROOT)},
+                            preexec_fn=_as_in_a_terminal)
     seen = []
     for line in proc.stderr:
         seen.append(line)
@@ -84,7 +92,7 @@ def test_ctrl_c_swallowed_while_the_models_are_built_still_stops_the_run(tmp_pat
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", _SWALLOWING_BUILD, "run", SQUARE, "-o", str(out), "-q",
                            *ONE_ATTEMPT], capture_output=True, text=True, cwd=ROOT, timeout=120,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, preexec_fn=_as_in_a_terminal)
     assert proc.returncode == 130, proc.stderr
     s = _summary(out)
     assert s["status"] == "interrupted" and s["stopped"]["phase"] == "set-up or calibration"
