@@ -283,9 +283,9 @@ class GraspConfig(_Strict):
     directions: list[_Angle] = Field(
         [0.0, math.pi / 2, math.pi, 3 * math.pi / 2], min_length=1, max_length=64,
         description="directions of the disturbance force on the object's centroid, world frame, rad")
-    squeeze: Union[Annotated[float, Field(ge=0.0, le=0.05)], Literal["auto"]] = Field(
-        "auto", description="the reference wrap is planned on the model shrunk by this depth, so every planned "
-                            "link meets the object first and presses on it, m (auto: 0.05 link radii)")
+    squeeze: Annotated[float, Field(ge=0.0, le=0.05)] = Field(
+        0.0, description="plan the reference wrap on the model shrunk by this depth, so that every planned link "
+                         "presses on the object by its spring, m (0: the preload alone squeezes)")
     clearance: Union[Annotated[float, Field(ge=0.0, le=0.2)], Literal["auto"]] = Field(
         "auto", description="the pre-grasp is the wrap planned on the model grown by this clearance, m (0: no "
                             "pre-grasp; auto: one link radius)")

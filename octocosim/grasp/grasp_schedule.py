@@ -11,12 +11,13 @@ in place of the Octograsp sequence:
    the pre-grasp to the reference, so that the links close on the object
    from a few millimetres away instead of sweeping onto it from the
    straight arm (measured on the cuboid: a direct move hit it with the
-   distal links and pushed it 15 mm).  The reference is a wrap planned on
-   the model *shrunk* by a small depth: every planned link then meets the
-   object before its reference does, stops there against its joint spring
-   (the impedance law is what makes a link yield to a contact), and the
-   springs' deflection is the squeeze.  The preload is thus set by
-   geometry, the same on every link, and needs no force sensing.
+   distal links and pushed it 15 mm).  The reference is the wrap planned
+   on the model, optionally *shrunk* by a small depth: a planned link that
+   meets the object before its reference does stops there against its
+   joint spring (the impedance law is what makes a link yield to a
+   contact).  Such a geometric squeeze presses unevenly, by each link's
+   stiffness (2 mm pushed the cuboid 41 mm), so by default the preload
+   below does the squeezing.
 2. **Settle**: the reference is held until the arm and the object are at
    rest, while an optional *preload* -- the joint torques of the largest
    internal squeeze of the planned contacts

@@ -153,15 +153,13 @@ def resolve_grasp_settings(scene):
     Returns
     -------
     GraspConfig
-        ``squeeze``: 0.05 link radii; ``clearance``: one link radius; ``close_time``: the links close
+        ``clearance``: one link radius; ``close_time``: the links close
         ``clearance + squeeze`` at 1 cm/s (at least 0.5 s); ``approach_time`` is filled in per plan
         (left ``'auto'``).
     """
     g = scene.scenario.grasp
     r = float(np.max(scene.radius))
     update = {}
-    if g.squeeze == "auto":
-        update["squeeze"] = 0.05 * r
     if g.clearance == "auto":
         update["clearance"] = r
     g = g.model_copy(update=update)
