@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DisturbanceRamp", "GainSwitch", "HoldResult", "NoDetection", "hold_test", "table_hold"]
+__all__ = ["DisturbanceRamp", "HoldResult", "StiffnessRamp", "NoDetection", "hold_test", "table_hold"]
 
 
 class NoDetection:
@@ -87,6 +87,9 @@ class HoldResult:
         ``t``, ``force``, ``displacement``, ``turn`` every 10 ms of the ramp.
     sim_time, wall_time : float
         Simulated and wall-clock seconds of the test.
+    hold_frequency : float
+        The joints' natural frequency during the push, rad/s (below ``grasp.hold_frequency`` where
+        :class:`StiffnessRamp` backed off).
     """
 
     direction: float
@@ -102,6 +105,7 @@ class HoldResult:
     trace: dict = field(default_factory=dict, repr=False)
     sim_time: float = 0.0
     wall_time: float = 0.0
+    hold_frequency: float = float("nan")
 
     @property
     def contact_links(self) -> list[int]:
@@ -112,29 +116,66 @@ class HoldResult:
         """A JSON-ready summary (no trace)."""
         return {"direction_rad": self.direction, "held_N": self.held, "reason": self.reason,
                 "displacement_m": self.displacement, "turn_rad": self.turn, "grip_offset_m": self.grip_offset,
-                "grip_turn_rad": self.grip_turn, "contact_links": self.contact_links,
+                "grip_turn_rad": self.grip_turn, "hold_frequency_rad_s": self.hold_frequency,
+                "contact_links": self.contact_links,
                 "contact_forces_N": self.contact_forces.tolist(), "sim_time_s": self.sim_time,
                 "wall_time_s": self.wall_time}
 
 
-class GainSwitch:
-    """Observer: the controller takes `gains` once the period's time reaches `t_switch`.
+class StiffnessRamp:
+    """Observer: the grasp's joint stiffness raised once the arm has closed, backed off where it rings.
+
+    From `t_start` every joint's natural frequency rises linearly from `low`
+    to `frequency` over `rise` seconds (:func:`~octocosim.grasp.grasp_schedule.hold_gains`
+    at the planned configuration).  Until `t_hold`, when the push begins, a
+    motor saturated for `window` seconds is taken as the loop ringing: the
+    frequency drops to 0.6 times its value (not below `low`) and stays
+    there.  A fixed 25 rad/s was calm on the paper's cuboid and square but
+    whipped a wrapped triangle of the placement study; during the push a
+    saturated motor is what the test measures, so it is not watched then.
 
     Parameters
     ----------
     controller : octocosim.controller.impedance.JointImpedanceController
-        The loop's controller.
-    gains : octocosim.controller.impedance.ImpedanceGains
-        The gains from `t_switch` on.
-    t_switch : float
-        s.
+        The loop's controller, on the exploration's gains until `t_start`.
+    arm : octocosim.physics.arm.Arm
+        The arm.
+    q_target : array_like, shape (n,)
+        The planned configuration the gains are computed for, rad.
+    frequency : float
+        The frequency aimed at, rad/s.
+    t_start, t_hold : float
+        When the rise begins, and when the push begins, s.
+    low : float
+        Where the rise begins, rad/s.
+    rise : float
+        Duration of the rise, s.
+    window : float
+        Saturation that counts as ringing, s.
     """
 
-    def __init__(self, controller, gains, t_switch: float):
-        self.controller, self.gains, self.t_switch, self.done = controller, gains, float(t_switch), False
+    def __init__(self, controller, arm, q_target, frequency: float, t_start: float, t_hold: float,
+                 low: float = 12.0, rise: float = 0.5, window: float = 0.02):
+        from ..grasp.grasp_schedule import hold_gains
+
+        self.controller, self.limit = controller, controller.gains.torque_limit
+        self._unit = hold_gains(arm, q_target, controller.gains, 1.0)
+        self.target, self.t_start, self.t_hold = float(frequency), float(t_start), float(t_hold)
+        self.low, self.rise, self.window = min(float(low), self.target), float(rise), float(window)
+        self.frequency = None
+        self.backed_off = False
+        self._saturated_since = None
+
+    def _set(self, w: float) -> None:
+        from ..controller.impedance import ImpedanceGains
+
+        u = self._unit
+        self.controller.set_gains(ImpedanceGains(w * w * u.stiffness, w * u.damping, u.inertia, u.torque_kp,
+                                                 u.torque_ki, u.torque_kd, u.torque_limit))
+        self.frequency = w
 
     def observe(self, period, loop) -> None:
-        """Switch once, at the first period at or after `t_switch`.
+        """Raise the stiffness, or back it off once.
 
         Parameters
         ----------
@@ -143,9 +184,22 @@ class GainSwitch:
         loop : octocosim.run.loop.ControlLoop
             The loop (unused).
         """
-        if not self.done and period.t >= self.t_switch:
-            self.controller.set_gains(self.gains)
-            self.done = True
+        t = period.t
+        if t < self.t_start:
+            return
+        if self.frequency is None:
+            self._set(self.low)
+        if t < self.t_hold and np.any(np.abs(period.cmd) >= 0.999 * self.limit):
+            self._saturated_since = t if self._saturated_since is None else self._saturated_since
+            if not self.backed_off and t - self._saturated_since >= self.window:
+                self._set(max(self.low, 0.6 * self.frequency))
+                self.backed_off = True
+        else:
+            self._saturated_since = None
+        if not self.backed_off:
+            w = self.low + min((t - self.t_start) / self.rise, 1.0) * (self.target - self.low)
+            if abs(w - self.frequency) > 0.5 or (w == self.target and self.frequency != w):
+                self._set(w)
 
 
 class DisturbanceRamp:
@@ -286,7 +340,7 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     wall = time.perf_counter()
     q_target = np.asarray(q_target, float)
     # the exploration's gains move the arm (they are stable in every configuration the Octograsp
-    # reaches); the stiffer hold gains take over once it has closed on the object
+    # reaches); the stiffer hold gains take over, gradually, once it has closed on the object
     base_gains = scene.controller()[0].gains
     gains = hold_gains(scene.arm, q_target, base_gains, settings.hold_frequency)
     ctrl = JointImpedanceController(scene.arm, base_gains, scene.h, feed_forward=scene.scenario.controller.feed_forward)
@@ -300,8 +354,9 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                                  preload=preload)
         ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
                                settings.slip_distance, settings.slip_turn)
-        switch = GainSwitch(ctrl, gains, schedule.approach_time)
-        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [switch, ramp], compiled=False)
+        stiffen = StiffnessRamp(ctrl, scene.arm, q_target, settings.hold_frequency, schedule.approach_time,
+                                schedule.hold_start, rise=0.5 * settings.settle_time)
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [stiffen, ramp], compiled=False)
         while not ramp.done:
             loop.period()
         start = ramp.start_pose
@@ -309,6 +364,7 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
         return HoldResult(float(direction), ramp.held, ramp.reason, ramp.motion[0], ramp.motion[1],
                           float(np.hypot(*grip[:2])), float(abs(grip[2])),
                           ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
-                          schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall)
+                          schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall,
+                          float(stiffen.frequency))
     finally:
         scene.free(sim)
