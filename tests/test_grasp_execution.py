@@ -47,7 +47,7 @@ def square_grasp():
     scene = _scene("cuboid_30link.yaml", object=str(MODELS / "square_200g.yaml"), object_pose=list(SQUARE_POSE))
     settings = resolve_grasp_settings(scene)
     truth = scene.object_spec.polygon(SQUARE_POSE)
-    mu = float(dict(scene.object_spec.parameter_items(1, 0.01))["contact_mu"])
+    mu = float(scene.object_spec.contact.mu)
     dirs = [math.pi / 2]
     plan = _plan(scene, "truth", truth, truth, mu, settings, dirs)
     run = settings.model_copy(update={"approach_time": approach_time(scene, plan.q_pre)})

@@ -205,7 +205,7 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
     inner_poly = polygon.buffer(-settings.squeeze, join_style=2) if settings.squeeze > 0 else polygon
     inner = plan_grasp(arm, inner_poly, mu=mu) if settings.squeeze > 0 else plan
     # the pre-grasp's shape must leave the straight arm clear (the wrap starts from it): at most half the gap
-    gap = _path_clearance(arm, polygon, np.zeros(arm.n), scene.radius, samples=0)
+    gap = _clearance(arm, polygon, np.zeros(arm.n), scene.radius)
     clearance = min(settings.clearance, 0.5 * gap)
     pre = plan_grasp(arm, polygon.buffer(clearance, join_style=2), mu=mu).q if clearance > 5e-4 else None
     on_truth = evaluate_grasp(arm, plan.q, truth, mu=mu)
@@ -222,20 +222,19 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
                         preload, success=bool(plan.success and inner.success))
 
 
-def _path_clearance(arm, polygon, q_end, radius, samples: int = 40) -> float:
-    """Smallest capsule clearance to `polygon` along the straight joint path from the straight arm to `q_end`, m.
-
-    ``samples=0``: at `q_end` alone.
-    """
+def _clearance(arm, polygon, q, radius) -> float:
+    """Capsule clearance of the arm at `q` to `polygon`, m (negative: a link overlaps it)."""
     from shapely import distance
     from shapely.geometry import LineString
 
-    r = float(np.max(radius))
-    worst = math.inf
-    for s in np.linspace(1.0 if samples == 0 else 0.0, 1.0, samples + 1):
-        pts = np.asarray(arm.link_points(s * np.asarray(q_end, float)))
-        worst = min(worst, float(distance(polygon, LineString(pts))) - r)
-    return worst
+    pts = np.asarray(arm.link_points(np.asarray(q, float)))
+    return float(distance(polygon, LineString(pts))) - float(np.max(radius))
+
+
+def _path_clearance(arm, polygon, q_end, radius, samples: int = 40) -> float:
+    """Smallest capsule clearance to `polygon` along the straight joint path from the straight arm to `q_end`, m."""
+    q_end = np.asarray(q_end, float)
+    return min(_clearance(arm, polygon, s * q_end, radius) for s in np.linspace(0.0, 1.0, samples + 1))
 
 
 def grasp(scenario, model=None, object_pose=None, directions=None, progress: bool = False,
@@ -285,7 +284,7 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
     settings = resolve_grasp_settings(scene)
     dirs = list(settings.directions if directions is None else directions)
     truth = scene.object_spec.polygon(pose)
-    mu = float(dict(scene.object_spec.parameter_items(1, 0.01))["contact_mu"])
+    mu = float(scene.object_spec.contact.mu)
     plans = [_plan(scene, name, poly, truth, mu, settings, dirs) for name, poly in (("model", model),
                                                                                       ("truth", truth))]
     lever = float(np.hypot(*(np.asarray(truth.centroid.coords[0]) - np.asarray(scenario.base_pose[:2]))))

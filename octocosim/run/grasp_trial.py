@@ -138,10 +138,8 @@ class StiffnessRamp:
     ----------
     controller : octocosim.controller.impedance.JointImpedanceController
         The loop's controller, on the exploration's gains until `t_start`.
-    arm : octocosim.physics.arm.Arm
-        The arm.
-    q_target : array_like, shape (n,)
-        The planned configuration the gains are computed for, rad.
+    gains : octocosim.controller.impedance.ImpedanceGains
+        The hold gains at `frequency` (:func:`~octocosim.grasp.grasp_schedule.hold_gains`).
     frequency : float
         The frequency aimed at, rad/s.
     t_start, t_hold : float
@@ -154,12 +152,11 @@ class StiffnessRamp:
         Saturation that counts as ringing, s.
     """
 
-    def __init__(self, controller, arm, q_target, frequency: float, t_start: float, t_hold: float,
+    def __init__(self, controller, gains, frequency: float, t_start: float, t_hold: float,
                  low: float = 12.0, rise: float = 0.5, window: float = 0.02):
-        from ..grasp.grasp_schedule import hold_gains
-
         self.controller, self.limit = controller, controller.gains.torque_limit
-        self._unit = hold_gains(arm, q_target, controller.gains, 1.0)
+        # K scales with the frequency squared and B with the frequency (hold_gains): per unit frequency
+        self._unit = gains, float(frequency)
         self.target, self.t_start, self.t_hold = float(frequency), float(t_start), float(t_hold)
         self.low, self.rise, self.window = min(float(low), self.target), float(rise), float(window)
         self.frequency = None
@@ -169,9 +166,10 @@ class StiffnessRamp:
     def _set(self, w: float) -> None:
         from ..controller.impedance import ImpedanceGains
 
-        u = self._unit
-        self.controller.set_gains(ImpedanceGains(w * w * u.stiffness, w * u.damping, u.inertia, u.torque_kp,
-                                                 u.torque_ki, u.torque_kd, u.torque_limit))
+        g, w0 = self._unit
+        r = w / w0
+        self.controller.set_gains(ImpedanceGains(r * r * g.stiffness, r * g.damping, g.inertia, g.torque_kp,
+                                                 g.torque_ki, g.torque_kd, g.torque_limit))
         self.frequency = w
 
     def observe(self, period, loop) -> None:
@@ -299,8 +297,7 @@ def table_hold(spec) -> float:
     >>> round(table_hold(spec), 4)
     0.5886
     """
-    p = dict(spec.parameter_items(1, 0.01))
-    return float(p["table_mu"] * p["mass"] * p["gravity"])
+    return float(spec.table.mu * spec.mass * spec.table.gravity)
 
 
 def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_force: float,
@@ -354,8 +351,8 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                                  preload=preload)
         ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
                                settings.slip_distance, settings.slip_turn)
-        stiffen = StiffnessRamp(ctrl, scene.arm, q_target, settings.hold_frequency, schedule.approach_time,
-                                schedule.hold_start, rise=0.5 * settings.settle_time)
+        stiffen = StiffnessRamp(ctrl, gains, settings.hold_frequency, schedule.approach_time, schedule.hold_start,
+                                rise=0.5 * settings.settle_time)
         loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [stiffen, ramp], compiled=False)
         while not ramp.done:
             loop.period()
