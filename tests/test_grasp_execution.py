@@ -24,7 +24,8 @@ SQUARE_POSE = (0.75, 0.075, 0.0)  # beside the straight 30-link arm, 15 mm off i
 
 
 def _scene(scenario, **changes):
-    sc = load_scenario(SCENARIOS / scenario, {"simulation.mode": "model-exchange", **changes})
+    sc = load_scenario(SCENARIOS / scenario, {"simulation.mode": "model-exchange",
+                                              "simulation.me_method": "rosenbrock", **changes})
     return Scene(sc)
 
 

@@ -159,3 +159,53 @@ def test_the_default_integrators_are_accurate_over_a_full_sweep_with_contact(rec
     assert np.max(np.abs(q - q_ref)) < 1e-6
     assert np.max(np.hypot(*(pose[:, :2] - pose_ref[:, :2]).T)) < 5e-5
     assert np.max(np.abs(pose[:, 2] - pose_ref[:, 2])) < 1e-4
+
+
+def _pressing(method: str, seconds: float = 0.5):
+    """The straight 30-link arm's base motor presses link 19 on the 200 g square beside it (0.1 mm off),
+    which slides on the table: model exchange with one solver for both FMUs."""
+    from reference import MODELS
+
+    sc = load_scenario(SCENARIOS / "cuboid_30link.yaml", {"simulation.mode": "model-exchange",
+                                                          "simulation.me_method": method,
+                                                          "object": str(MODELS / "square_200g.yaml"),
+                                                          "object_pose": [0.75, 0.0601, 0.0]})
+    scene = Scene(sc)
+    sim = scene.simulation(sc.base_pose, np.zeros(scene.n), sc.object_pose)
+    cmd = np.zeros(scene.n)
+    cmd[0] = 3.0
+    try:
+        for _ in range(int(round(seconds / scene.h))):
+            sim.step(cmd)
+        return sim.x.copy(), scene.object_layout, sim.obj.outputs.copy()
+    finally:
+        scene.free(sim)
+
+
+def test_model_exchange_rosenbrock_w_agrees_with_dormand_prince_on_a_pushing_contact():
+    """The compiled model-exchange integrator's Rosenbrock-W (the grasp's, for sustained stiff friction)
+    against its Dormand-Prince 5(4) at the same tolerance: the same push, to well within the tolerance's
+    reach over 0.5 s (the link has pushed the object by 24 um and turned it by 0.5 mrad)."""
+    a, lay, ya = _pressing("dopri5")
+    b, _, yb = _pressing("rosenbrock")
+    pa, pb = ya[lay.pose], yb[lay.pose]
+    assert np.hypot(*(pa[:2] - (0.75, 0.0601))) > 1e-5 and abs(pa[2]) > 1e-4   # the contact mattered
+    assert np.max(np.abs(pa[:2] - pb[:2])) < 1e-6 and abs(pa[2] - pb[2]) < 1e-5
+    assert np.max(np.abs(a[:30] - b[:30])) < 1e-4                 # joint angles, rad
+
+
+def test_model_exchange_rosenbrock_w_needs_the_compiled_integrator_and_the_stiff_states():
+    from octocosim.cosim.model_exchange import ModelExchangeSimulation
+
+    sc = load_scenario(SCENARIOS / "square_4link.yaml", {"simulation.mode": "model-exchange"})
+    scene = Scene(sc)
+    sim = scene.simulation(sc.base_pose, np.zeros(scene.n), sc.object_pose)
+    try:
+        assert len(scene.stiff_indices()) == scene.n + 3   # the joint rates and the object's velocities
+        with pytest.raises(ValueError, match="compiled integrator"):
+            ModelExchangeSimulation(sim.arm, sim.obj, scene.h, scene.n, compiled=False, method="rosenbrock",
+                                    stiff=scene.stiff_indices())
+        with pytest.raises(ValueError, match="'dopri5' or 'rosenbrock'"):
+            ModelExchangeSimulation(sim.arm, sim.obj, scene.h, scene.n, method="rk4")
+    finally:
+        scene.free(sim)

@@ -5,7 +5,11 @@ joins the states of the arm and object model-exchange FMUs into one vector
 and integrates it with a single adaptive Dormand-Prince 5(4) solver whose
 step size persists across communication points, so the coupling has no
 communication-step error; the motor command is held over each control
-period.
+period.  For stiff contact (a grasp: friction regularised at the links
+couples the joint rates and the object's velocities stiffly, and holds
+Dormand-Prince to steps of tens of microseconds) the compiled integrator
+also offers the Rosenbrock-W method the co-simulation FMUs embed, on the
+models' declared stiff states.
 """
 
 from __future__ import annotations
@@ -16,7 +20,12 @@ from ..errors import FMUError
 from ..fmu.instance import FMUInstance
 from .coupling import CoupledPair
 
-__all__ = ["ModelExchangeSimulation"]
+__all__ = ["ModelExchangeSimulation", "JACOBIAN_EVERY"]
+
+#: The Rosenbrock-W method's Jacobian (one right-hand side per stiff state) is refreshed every this
+#: many communication intervals (on the 30-link square grasp: 3, 10 and 30 took 433, 350 and 326
+#: thousand right-hand sides with a refresh at every rejected step too, 30 without it 224 thousand).
+JACOBIAN_EVERY = 30
 
 
 class ModelExchangeSimulation(CoupledPair):
@@ -40,6 +49,13 @@ class ModelExchangeSimulation(CoupledPair):
         Relative and absolute tolerance of the solver's error control, per state.
     compiled : bool
         Integrate in C (``native/c/model_exchange.c``), bit for bit as the Python code here does.
+    method : {'dopri5', 'rosenbrock'}
+        The solver.  ``'rosenbrock'`` (compiled only) is the linearly implicit Rosenbrock-W RA34PW2
+        with the Jacobian's columns at `stiff` by forward differences every :data:`JACOBIAN_EVERY`
+        communication intervals; its error control is the same per-state norm.
+    stiff : sequence of int, optional
+        Indices in the joint state vector (the arm's states, then the object's) of the stiff states;
+        required for ``'rosenbrock'``.
     """
 
     _A = [[], [1 / 5], [3 / 40, 9 / 40], [44 / 45, -56 / 15, 32 / 9],
@@ -50,9 +66,17 @@ class ModelExchangeSimulation(CoupledPair):
     _E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
     def __init__(self, arm: FMUInstance, obj: FMUInstance, h: float, n_cmd: int, rtol: float = 1e-6,
-                 atol: float = 1e-9, compiled: bool = True):
+                 atol: float = 1e-9, compiled: bool = True, method: str = "dopri5", stiff=None):
         super().__init__(arm, obj, h, n_cmd)
         self.rtol, self.atol = rtol, atol
+        if method not in ("dopri5", "rosenbrock"):
+            raise ValueError(f"model exchange: method must be 'dopri5' or 'rosenbrock', not {method!r}")
+        if method == "rosenbrock" and (not compiled or not stiff):
+            raise ValueError("model exchange: the Rosenbrock-W method needs the compiled integrator and the stiff "
+                             "states")
+        self.method = method
+        self.stiff = np.asarray([] if stiff is None else stiff, dtype=np.int64)
+        self.n_steps = self.n_rejected = 0
         self.na = len(arm.md.derivatives)
         self.no = len(obj.md.derivatives)
         self._dt = h / 4
@@ -159,16 +183,24 @@ class _NativeStep:
                          ("get_derivatives", p * 2)] + [(k, ll) for k in ("na", "no", "n_ao", "n_oa")]
                         + [(k, p) for k in ("a_out", "o_in", "o_out", "a_in", "x")] + [("xb", p * 2), ("db", p * 2)]
                         + [(k, p) for k in ("k", "xi", "x_new", "ev", "sq")]
-                        + [(k, d) for k in ("t", "h", "dt", "rtol", "atol")] + [("n_rhs", ll), ("err", _Error)])
+                        + [(k, d) for k in ("t", "h", "dt", "rtol", "atol")] + [("n_rhs", ll), ("err", _Error)]
+                        + [("ns", ll)] + [(k, p) for k in ("stiff", "jac", "lu", "piv", "gs")]
+                        + [(k, ll) for k in ("n_steps", "n_rejected", "jac_every", "jac_age")])
 
         self.sim, self.lib = sim, packaged_library("model_exchange")
-        self.lib.me_step.argtypes = [ctypes.POINTER(_State)]
-        self.lib.me_step.restype = ll
+        for f in (self.lib.me_step, self.lib.me_rw_step):
+            f.argtypes = [ctypes.POINTER(_State)]
+            f.restype = ll
         s = self.state = _State()
         n = sim.na + sim.no
         self._keep = [np.ascontiguousarray(indices(i, 10 ** 9)) for i in (sim._a_out, sim._o_in, sim._o_out,
                                                                            sim._a_in)]
+        ns = len(sim.stiff)
         self._work = [np.zeros(7 * n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)]
+        self._rw = [np.ascontiguousarray(sim.stiff), np.zeros(n * ns), np.zeros(ns * ns), np.zeros(ns, np.int64),
+                    np.zeros(ns)]
+        s.ns, s.jac_every, s.jac_age = ns, JACOBIAN_EVERY, -1
+        s.stiff, s.jac, s.lu, s.piv, s.gs = (a.ctypes.data for a in self._rw)
         s.na, s.no, s.n_ao, s.n_oa = sim.na, sim.no, len(self._keep[0]), len(self._keep[2])
         s.a_out, s.o_in, s.o_out, s.a_in = (a.ctypes.data for a in self._keep)
         s.k, s.xi, s.x_new, s.ev, s.sq = (a.ctypes.data for a in self._work)
@@ -182,14 +214,24 @@ class _NativeStep:
             s.xb[w], s.db[w] = xb.ctypes.data, db.ctypes.data
         s.h, s.rtol, s.atol = sim.h, sim.rtol, sim.atol
         self._fmu_face = fmu_face
+        self._last = None
 
     def step(self) -> None:
         sim, s = self.sim, self.state
         s.arm, s.obj = self._fmu_face(sim.arm), self._fmu_face(sim.obj)
         s.x = sim.x.ctypes.data
         s.t, s.dt, s.n_rhs = sim.t, sim._dt, sim.n_rhs
-        code = self.lib.me_step(self.state)
+        if sim.method == "rosenbrock":
+            if not len(sim.stiff):
+                raise ValueError("model exchange: the Rosenbrock-W method needs the stiff states")
+            if self._last != "rosenbrock":
+                s.jac_age = -1  # a Jacobian from before a stretch of Dormand-Prince is stale
+            code = self.lib.me_rw_step(self.state)
+        else:
+            code = self.lib.me_step(self.state)
+        self._last = sim.method
         sim.arm.t, sim.obj.t, sim.n_rhs, sim._dt = s.arm.t, s.obj.t, s.n_rhs, s.dt
+        sim.n_steps, sim.n_rejected = s.n_steps, s.n_rejected
         if code:
             raise self._error()
         sim.t = s.t
@@ -201,6 +243,8 @@ class _NativeStep:
             return FMUError(f"model exchange: non-finite derivative at t={e.t:.4f} s")
         if e.kind == 11:
             return FMUError(f"model exchange: step size underflow at t={e.t:.6f} s")
+        if e.kind == 12:
+            return FMUError(f"model exchange: singular Rosenbrock-W iteration matrix at t={e.t:.6f} s")
         inst = sim.arm if e.fmu == 0 else sim.obj
         inst.t = e.t
         if e.kind == 1:

@@ -95,6 +95,9 @@ class SimulationConfig(_Strict):
     record_every: PositiveInt = Field(10, le=100000, description="trajectory.csv keeps every this many steps")
     me_rtol: PositiveFloat = Field(1e-6, ge=1e-12, lt=1e-2, description="model-exchange mode: solver relative "
                                                                      "tolerance")
+    me_method: Literal["dopri5", "rosenbrock"] = Field(
+        "dopri5", description="model-exchange mode: explicit Dormand-Prince 5(4), or Rosenbrock-W on the models' "
+                              "stiff states (the joint rates and the object's velocities) for stiff contact")
     coupling_tolerance: PositiveFloat = Field(
         0.005, lt=1.0, description="error-controlled mode: largest estimated coupling error of a period in "
                                   "contact, relative to the impulse it exchanges (step doubling)")
@@ -309,6 +312,9 @@ class GraspConfig(_Strict):
     coupling: Literal["model-exchange", "gauss-seidel", "jacobi"] = Field(
         "model-exchange", description="how the FMUs are coupled during the grasp (model exchange: one solver "
                                       "for both; a fixed-step master chatters on a sustained stiff contact)")
+    integrator: Literal["rosenbrock", "dopri5"] = Field(
+        "rosenbrock", description="model-exchange solver during the grasp: Rosenbrock-W on the stiff states "
+                                  "(a wrapped arm's friction holds Dormand-Prince to steps of tens of microseconds)")
 
 
 class Scenario(_Strict):

@@ -280,7 +280,8 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
         if not recs:
             raise OctocosimError(f"{scenario.name}: the exploration produced no model to grasp")
         model, pose = recs[-1]["polygon"], tuple(res.final_object_pose)
-    scene = Scene(scenario.with_changes(**{"simulation.mode": scenario.grasp.coupling}))
+    scene = Scene(scenario.with_changes(**{"simulation.mode": scenario.grasp.coupling,
+                                           "simulation.me_method": scenario.grasp.integrator}))
     settings = resolve_grasp_settings(scene)
     dirs = list(settings.directions if directions is None else directions)
     truth = scene.object_spec.polygon(pose)

@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DisturbanceRamp", "HoldResult", "StiffnessRamp", "NoDetection", "hold_test", "table_hold"]
+__all__ = ["DisturbanceRamp", "HoldResult", "SolverSwitch", "StiffnessRamp", "NoDetection", "hold_test",
+           "table_hold"]
 
 
 class NoDetection:
@@ -200,6 +201,36 @@ class StiffnessRamp:
                 self._set(w)
 
 
+class SolverSwitch:
+    """Observer: the model-exchange solver changed once, at a set time.
+
+    Parameters
+    ----------
+    sim : octocosim.cosim.model_exchange.ModelExchangeSimulation
+        The simulation.
+    t_switch : float
+        When, s.
+    method : str
+        The solver from then on.
+    """
+
+    def __init__(self, sim, t_switch: float, method: str):
+        self.sim, self.t_switch, self.method = sim, float(t_switch), method
+
+    def observe(self, period, loop) -> None:
+        """Switch once `t_switch` has passed.
+
+        Parameters
+        ----------
+        period : octocosim.run.loop.Period
+            The period.
+        loop : octocosim.run.loop.ControlLoop
+            The loop (unused).
+        """
+        if period.t >= self.t_switch and self.sim.method != self.method:
+            self.sim.method = self.method
+
+
 class DisturbanceRamp:
     """Observer: ramps the disturbance force once the grasp holds, and watches for the slip.
 
@@ -353,7 +384,14 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                                settings.slip_distance, settings.slip_turn)
         stiffen = StiffnessRamp(ctrl, gains, settings.hold_frequency, schedule.approach_time, schedule.hold_start,
                                 rise=0.5 * settings.settle_time)
-        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, [stiffen, ramp], compiled=False)
+        observers = [stiffen, ramp]
+        if getattr(sim, "method", None) == "rosenbrock":
+            # Dormand-Prince for the approach (a link meeting the object is a short stiff impact on positions,
+            # which an explicit fifth-order method passes in fewer evaluations), Rosenbrock-W from the
+            # settle on (sustained friction at many links, stiff on the rates)
+            sim.method = "dopri5"
+            observers.insert(0, SolverSwitch(sim, schedule.approach_time, "rosenbrock"))
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, observers, compiled=False)
         while not ramp.done:
             loop.period()
         start = ramp.start_pose

@@ -115,6 +115,16 @@ class Scene:
         v = self.scenario.simulation.fmi_version
         return build_fmu(self.arm_model, v, kind), build_fmu(self.object_model, v, kind)
 
+    def stiff_indices(self) -> list[int]:
+        """Where the arm's and the object's declared stiff states lie in the model-exchange state vector.
+
+        The arm's states come first, then the object's, in each model's own order.
+        """
+        arm = [v.name for v in self.arm_model.states]
+        obj = [v.name for v in self.object_model.states]
+        return ([arm.index(name) for name in self.arm_model.stiff_states]
+                + [len(arm) + obj.index(name) for name in self.object_model.stiff_states])
+
     def simulation(self, base_pose, q0, object_pose):
         """The coupled simulation ``simulation.mode`` asks for, initialised at these poses.
 
@@ -150,7 +160,8 @@ class Scene:
             arm.free()
             raise
         if kind == "me":
-            return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol, compiled=s.loop == "compiled")
+            return ModelExchangeSimulation(arm, obj, self.h, self.n, rtol=s.me_rtol, compiled=s.loop == "compiled",
+                                           method=s.me_method, stiff=self.stiff_indices())
         if s.mode == "error-controlled":
             from ..cosim.error_control import ErrorControlledCoSimulation
 
