@@ -15,7 +15,8 @@ import secrets
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
-__all__ = ["new_file_beside", "atomic_write", "write_json_atomic", "write_csv_atomic", "save_figure"]
+__all__ = ["new_file_beside", "atomic_write", "write_json_atomic", "write_csv_atomic", "write_table_csv_atomic",
+           "save_figure"]
 
 
 def new_file_beside(path: str | os.PathLike, suffix: str = ".tmp") -> tuple[int, Path]:
@@ -144,6 +145,43 @@ def write_csv_atomic(path: str | os.PathLike, header: list[str], rows: Iterable)
         w.writerow(header)
         for r in rows:
             w.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in r])
+    return Path(path)
+
+
+def write_table_csv_atomic(path: str | os.PathLike, header: list[str], blocks: Iterable) -> Path:
+    """Write a numeric table as CSV, atomically: the same text as :func:`write_csv_atomic` of its rows.
+
+    A run's trajectory has 10^5 rows of hundreds of floats; formatting each value in Python took a
+    sixth of a 30-link run's wall time, one ``%`` per row takes a fraction of that.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target.
+    header : list of str
+        Column names.
+    blocks : iterable of array_like, shape (rows, len(header))
+        The table in blocks of rows, floats.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> rows = np.array([[1.0, 1 / 3], [-0.0, float("nan")]])
+    >>> a = write_table_csv_atomic(d / "a.csv", ["a", "b"], [rows[:1], rows[1:]])
+    >>> a.read_bytes() == write_csv_atomic(d / "b.csv", ["a", "b"], rows.tolist()).read_bytes()
+    True
+    """
+    import numpy as np
+
+    n = len(header)
+    line = ",".join(["%.9g"] * n) + "\r\n"
+    with atomic_write(path) as f:
+        csv.writer(f).writerow(header)
+        for b in blocks:
+            b = np.asarray(b, dtype=float).reshape(-1, n)
+            f.write("".join([line % tuple(r) for r in b.tolist()]))
     return Path(path)
 
 

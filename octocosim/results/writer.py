@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import Terminated
-from ..files.atomic import atomic_write, write_csv_atomic, write_json_atomic
+from ..files.atomic import atomic_write, write_csv_atomic, write_json_atomic, write_table_csv_atomic
 from ..grasp.metrics import detection_scores
 
 __all__ = ["write_results", "summary_of", "write_setup_failure", "RESULT_FILES"]
@@ -111,7 +111,7 @@ def _write_files(result, out: Path, judged: list, written: list) -> list[str]:
 
     def trajectory(path):
         traj = result.trajectory
-        write_csv_atomic(path, traj.columns, (r for b in traj.blocks() for r in b.tolist()))
+        write_table_csv_atomic(path, traj.columns, traj.blocks())
 
     def wkt(path):
         with atomic_write(path) as f:
