@@ -68,14 +68,14 @@ planar arm on a table); self-contact is avoided, not used for holding.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..physics.arm import arm_parameter
+from .grasp_evaluation import GraspEvaluation, evaluate_grasp
 from .wrap_geometry import (
-    capsule_depth,
     chain_points,
     close_pairs,
     convex_pieces,
@@ -83,45 +83,8 @@ from .wrap_geometry import (
 )
 from .wrench_quality import Contact, GraspWrenchSet
 
-__all__ = ["GraspEvaluation", "GraspPlan", "default_disturbances", "evaluate_grasp", "plan_grasp"]
-
-
-@dataclass(frozen=True)
-class GraspEvaluation:
-    """Contacts and quality of a configuration against a polygon.
-
-    ``epsilon`` (N) is the torque-limited Ferrari-Canny measure,
-    ``squeeze`` (N) the largest internal preload on every contact,
-    ``penetration`` (m) the deepest capsule overlap with the polygon
-    (0 when clear), ``gaps`` (m) each link's clearance.
-
-    Parameters
-    ----------
-    contacts : list of octocosim.grasp.wrench_quality.Contact
-        The contacts found.
-    epsilon : float
-        Torque-limited Ferrari-Canny measure, N.
-    squeeze : float
-        Largest internal preload on every contact, N.
-    penetration : float
-        Deepest capsule overlap with the polygon, m.
-    gaps : ndarray, shape (n,)
-        Each link's clearance, m.
-    wrench_set : octocosim.grasp.wrench_quality.GraspWrenchSet
-        The grasp's wrench set, for further queries.
-    """
-
-    contacts: list
-    epsilon: float
-    squeeze: float
-    penetration: float
-    gaps: np.ndarray
-    wrench_set: GraspWrenchSet = field(repr=False)
-
-    @property
-    def contact_links(self) -> list[int]:
-        """Sorted distinct link indices (1-based) in contact."""
-        return sorted({c.link for c in self.contacts})
+__all__ = ["GraspEvaluation", "GraspPlan", "default_disturbances", "evaluate_grasp", "plan_grasp",
+           "wrap_configuration"]
 
 
 @dataclass(frozen=True)
@@ -184,92 +147,6 @@ def default_disturbances() -> np.ndarray:
     """
     diag = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).T.reshape(-1, 3) / np.sqrt(3)
     return np.vstack([np.eye(3), -np.eye(3), diag])
-
-
-def evaluate_grasp(arm, q, polygon, mu: float = 0.3, tol: float = 5e-4, merge: float = 5e-3,
-                   reference=None, length=None, radius=None) -> GraspEvaluation:
-    """Detect the contacts of `arm` at `q` on `polygon` and compute the grasp quality.
-
-    A contact is a point of a link's core segment (its ends, and the feet
-    of the polygon's vertices on it) whose capsule clearance is below
-    `tol`; the object point is the nearest boundary point and the inward
-    normal points from the segment to it.  Candidates on one link whose
-    object points lie within `merge` of each other keep the closest one
-    (a smooth boundary touches a straight link at one point), so a link
-    flat on a face keeps its two ends.  Torques are about `reference`
-    (default the centroid) scaled by `length` (default the circumradius).
-
-    Parameters
-    ----------
-    arm : octocosim.physics.arm.Arm
-        The arm; its torque limits bound the grasp.
-    q : array_like, shape (n,)
-        Joint angles, rad.
-    polygon : shapely Polygon
-        The object (model or truth), world frame.
-    mu : float
-        Friction coefficient of every contact.
-    tol : float
-        Largest capsule clearance of a contact, m.
-    merge : float
-        Distance within which one link's object points merge, m.
-    reference : (x, y), optional
-        Point the torques are taken about, m.
-    length : float, optional
-        Torque scale length, m.
-    radius : float, optional
-        Capsule radius of every link, m; default the largest of the arm's.
-
-    Examples
-    --------
-    >>> from octocosim.physics.arm import example_arm
-    >>> from shapely.geometry import box
-    >>> arm = example_arm(2)     # two 0.1 m links along x, radius 0.02 m
-    >>> ev = evaluate_grasp(arm, [0.0, 0.0], box(0.05, 0.02, 0.15, 0.12))
-    >>> ev.contact_links, round(ev.penetration, 9), ev.epsilon
-    ([1, 2], 0.0, 0.0)
-    """
-    import shapely
-    from shapely.geometry import LineString, Point
-    from shapely.ops import nearest_points
-
-    r = float(np.max(arm_parameter(arm, "radius"))) if radius is None else radius
-    pts = np.asarray(arm.link_points(np.asarray(q, float)), float)
-    o = np.asarray(polygon.centroid.coords[0]) if reference is None else np.asarray(reference, float)
-    verts = np.asarray(polygon.exterior.coords)[:-1]
-    if length is None:
-        length = float(np.max(np.linalg.norm(verts - o, axis=1)))
-    boundary = polygon.exterior
-    contacts, gaps, depth = [], np.zeros(arm.n), 0.0
-    for k in range(arm.n):
-        a, b = pts[k], pts[k + 1]
-        seg = LineString([a, b])
-        gaps[k] = polygon.distance(seg) - r
-        depth = max(depth, capsule_depth(polygon, a, b, r))
-        if gaps[k] > tol:
-            continue
-        ab = b - a
-        t = np.clip((verts - a) @ ab / (ab @ ab), 0.0, 1.0)
-        cands = np.vstack([a, b, a + t[:, None] * ab])
-        found = []
-        for x in cands:
-            px = Point(x)
-            g = shapely.distance(px, polygon) - r
-            if g > tol or polygon.contains(px):
-                continue
-            y = np.asarray(nearest_points(boundary, px)[0].coords[0])
-            found.append((g, x, y))
-        found.sort(key=lambda f: f[0])
-        kept = []
-        for g, x, y in found:
-            if all(np.hypot(*(y - yk)) > merge for _, _, yk in kept):
-                kept.append((g, x, y))
-        for _, x, y in kept:
-            contacts.append(Contact(k + 1, y, y - x, mu))
-    W = GraspWrenchSet.from_arm(arm, q, contacts, reference=o, length=length)
-    eps = W.epsilon().epsilon if contacts else 0.0
-    sq = W.max_squeeze().scale if contacts else 0.0
-    return GraspEvaluation(contacts, eps, sq, float(max(depth, 0.0)), gaps, W)
 
 
 class _Problem:
@@ -445,30 +322,14 @@ def plan_grasp(arm, polygon, mu: float = 0.3, disturbances=None, q0=None, rho: f
     >>> round(plan.quality, 2)    # N: the base motor (2 N.m) holding the square 0.45 m out
     4.33
     """
-    from shapely.geometry import LineString, Polygon
-
     n = arm.n
-    r = float(np.max(arm_parameter(arm, "radius")))
-    heading = arm.base_pose[2]
-    model = polygon.simplify(simplify, preserve_topology=True) if simplify > 0 else polygon
-    rp = r + simplify
+    tic = time.perf_counter()
+    w = _tighten(arm, polygon, q0, simplify, contact_within, self_within, max_iter, verbose)
+    pieces, shp, C, pairs, rp, r, q0, q1, st1 = w
     o = np.asarray(polygon.centroid.coords[0])
     L = float(np.max(np.linalg.norm(np.asarray(polygon.exterior.coords) - o, axis=1)))
     D = default_disturbances() if disturbances is None else np.asarray(disturbances, float).reshape(-1, 3)
-    q0 = wrap_guess(arm, model, radius=rp)[0] if q0 is None else np.asarray(q0, float)
-    pieces = convex_pieces(model)
-    shp = [Polygon(p) for p, _, _ in pieces]
-    pts0 = chain_points(arm, q0)
-    gap0 = np.array([[s.distance(LineString(pts0[k:k + 2])) - rp for s in shp] for k in range(n)])
-    C = {k: int(np.argmin(gap0[k])) for k in range(n) if gap0[k].min() < contact_within}
-    pairs = close_pairs(pts0, rp, self_within)
-    tic = time.perf_counter()
-
-    # Phase 1, geometry only: close the guess's contacts exactly, staying near it.
-    pb = _Problem()
-    _, _, _, slack, _ = _geometry(pb, arm, pieces, shp, q0, C, pairs, rp)
-    x1, st1 = pb.solve(ca.sum1(slack) + 0.1 * ca.sumsqr(pb.xs[0] - pb.x0[:n]), max_iter, verbose)
-    q1 = np.diff(np.concatenate([[heading], x1[:n]]))
+    heading = arm.base_pose[2]
 
     # Forces to start from: the LP of each disturbance at the tightened configuration.
     pb = _Problem()
@@ -485,6 +346,59 @@ def plan_grasp(arm, polygon, mu: float = 0.3, disturbances=None, q0=None, rho: f
     return GraspPlan(qopt, ev, t_opt, str(st2["return_status"]), bool(st2["success"]),
                      int(st1.get("iter_count", 0)) + int(st2.get("iter_count", 0)), elapsed, q0,
                      [k + 1 for k in C])
+
+
+def wrap_configuration(arm, polygon, q0=None, simplify: float = 1e-4, contact_within: float = 1e-3,
+                       self_within: float = 0.03, max_iter: int = 500) -> np.ndarray:
+    """The geometry-only wrap of `polygon`: :func:`plan_grasp`'s first stage, without the forces.
+
+    The links that :func:`wrap_guess` brings within `contact_within` of the
+    model are laid on it exactly, staying near the guess; no force closure is
+    sought.  A waypoint (the grasp's pre-grasp on a grown model) needs no more,
+    at a third of the cost of a whole plan.
+
+    Parameters
+    ----------
+    arm, polygon, q0, simplify, contact_within, self_within, max_iter
+        As for :func:`plan_grasp`.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Joint angles, rad.
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> from shapely.geometry import box
+    >>> q = wrap_configuration(example_arm(8), box(0.4, 0.025, 0.5, 0.125))
+    >>> q.shape, bool(abs(q[0]) < 1.0)
+    ((8,), True)
+    """
+    return _tighten(arm, polygon, q0, simplify, contact_within, self_within, max_iter, False)[7]
+
+
+def _tighten(arm, polygon, q0, simplify, contact_within, self_within, max_iter, verbose):
+    """Stage 1 of the plan: the guess's contacts closed exactly, staying near it."""
+    from shapely.geometry import LineString, Polygon
+
+    n = arm.n
+    r = float(np.max(arm_parameter(arm, "radius")))
+    heading = arm.base_pose[2]
+    model = polygon.simplify(simplify, preserve_topology=True) if simplify > 0 else polygon
+    rp = r + simplify
+    q0 = wrap_guess(arm, model, radius=rp)[0] if q0 is None else np.asarray(q0, float)
+    pieces = convex_pieces(model)
+    shp = [Polygon(p) for p, _, _ in pieces]
+    pts0 = chain_points(arm, q0)
+    gap0 = np.array([[s.distance(LineString(pts0[k:k + 2])) - rp for s in shp] for k in range(n)])
+    C = {k: int(np.argmin(gap0[k])) for k in range(n) if gap0[k].min() < contact_within}
+    pairs = close_pairs(pts0, rp, self_within)
+    pb = _Problem()
+    _, _, _, slack, _ = _geometry(pb, arm, pieces, shp, q0, C, pairs, rp)
+    x1, st1 = pb.solve(ca.sum1(slack) + 0.1 * ca.sumsqr(pb.xs[0] - pb.x0[:n]), max_iter, verbose)
+    q1 = np.diff(np.concatenate([[heading], x1[:n]]))
+    return pieces, shp, C, pairs, rp, r, q0, q1, st1
 
 
 def _initial_forces(arm, q, start, D, o, L, mu) -> dict:

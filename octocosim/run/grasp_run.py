@@ -193,7 +193,7 @@ def approach_time(scene, q_end) -> float:
 
 
 def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp:
-    from ..grasp.wrap_planning import evaluate_grasp, plan_grasp
+    from ..grasp.wrap_planning import evaluate_grasp, plan_grasp, wrap_configuration
 
     from ..errors import OctocosimError
 
@@ -207,7 +207,8 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
     # the pre-grasp's shape must leave the straight arm clear (the wrap starts from it): at most half the gap
     gap = _clearance(arm, polygon, np.zeros(arm.n), scene.radius)
     clearance = min(settings.clearance, 0.5 * gap)
-    pre = plan_grasp(arm, polygon.buffer(clearance, join_style=2), mu=mu).q if clearance > 5e-4 else None
+    # a waypoint: the wrap's geometry on the grown shape, without its forces
+    pre = wrap_configuration(arm, polygon.buffer(clearance, join_style=2)) if clearance > 5e-4 else None
     on_truth = evaluate_grasp(arm, plan.q, truth, mu=mu)
     W = on_truth.wrench_set
     predicted = [float(W.max_disturbance([math.cos(a), math.sin(a), 0.0]).scale) if on_truth.contacts else 0.0
