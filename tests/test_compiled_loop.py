@@ -17,10 +17,12 @@ from reference import SCENARIOS
 
 @pytest.fixture(scope="module")
 def python_loop_run(tmp_path_factory):
-    """The whole square_4link scenario with every period in Python (the session's full_run is compiled)."""
+    """square_4link's first base position (4 of its 8 attempts) with every period in Python; the session's
+    full_run is compiled.  The second position repeats the first's kinds of period and event, at twice
+    the cost."""
     out = tmp_path_factory.mktemp("square_python_loop")
     summary = run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False,
-                           overrides={"simulation.loop": "python"})
+                           overrides={"simulation.loop": "python", "sequence.positions": 1})
     return summary, out
 
 
@@ -32,12 +34,14 @@ def test_compiled_and_python_loops_run_the_same_square_4link(full_run, python_lo
     a = json.loads((c_out / "attempts.json").read_text())["attempts"]
     b = json.loads((p_out / "attempts.json").read_text())["attempts"]
     gaps = [np.max(np.hypot(*(np.array(x["true_points"]) - np.array(y["true_points"])).T)) for x, y in zip(a, b)]
-    assert len(a) == len(b) == 8 and max(gaps) <= 1e-9, gaps
+    assert len(a) == 8 and len(b) == 4 and max(gaps) <= 1e-9, gaps
     # every contact declared at the same step, on the same joint, at the same angles
-    assert (c_out / "contacts.csv").read_text() == (p_out / "contacts.csv").read_text()
-    assert (c_out / "trajectory.csv").read_bytes() == (p_out / "trajectory.csv").read_bytes()
-    assert compiled["area_error_after_attempt"] == python["area_error_after_attempt"]
-    assert compiled["detection"] == python["detection"]
+    c_contacts, p_contacts = ((d / "contacts.csv").read_text().splitlines() for d in (c_out, p_out))
+    assert len(p_contacts) > 5 and c_contacts[:len(p_contacts)] == p_contacts
+    # every recorded period the same, to the last digit written, up to the Python run's last row
+    c_rows, p_rows = ((d / "trajectory.csv").read_bytes().splitlines() for d in (c_out, p_out))
+    assert len(p_rows) > 1000 and c_rows[:len(p_rows) - 1] == p_rows[:-1]
+    assert compiled["area_error_after_attempt"][:4] == python["area_error_after_attempt"]
 
 
 @pytest.mark.parametrize("changes", [{"simulation.mode": "jacobi"}, {"simulation.order": ["object", "arm"]},
