@@ -114,14 +114,14 @@ def test_an_interrupt_while_the_results_are_written_leaves_a_summary_saying_so(s
                                                                               monkeypatch, interrupt, word):
     from octocosim.results import writer
 
-    real = writer.write_csv_atomic
+    real = writer.write_table_csv_atomic
 
     def slow_trajectory(path, *args, **kwargs):
         if path.name == "trajectory.csv":
             raise interrupt()
         return real(path, *args, **kwargs)
 
-    monkeypatch.setattr(writer, "write_csv_atomic", slow_trajectory)
+    monkeypatch.setattr(writer, "write_table_csv_atomic", slow_trajectory)
     with pytest.raises(KeyboardInterrupt):
         writer.write_results(short_result, tmp_path)
     s = _summary(tmp_path)
