@@ -215,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("bench", help="benchmarks (timings as ratios against baselines run alongside) and the "
                                      "placement study")
-    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "impacts", "placements", "all"])
+    s.add_argument("name", choices=["arm", "hull", "fmu", "run", "mujoco", "impacts", "placements", "grasp", "all"])
     s.add_argument("--quick", action="store_true", help="fewer repetitions")
     s.add_argument("--scenario", default=None, help="bench run: the scenario file (default square_4link)")
     s.add_argument("--modes", default=None, type=lambda v: v.split(","), metavar="MODE[,MODE]",

@@ -3,7 +3,8 @@
 Each benchmark is a module of this package with a ``run(quick: bool) ->
 int`` function: ``arm`` (:mod:`.rnea_timing`), ``hull``
 (:mod:`.hull_timing`), ``fmu`` (:mod:`.fmu_timing`), ``run``
-(:mod:`.run_timing`) and ``mujoco`` (:mod:`.mujoco_scene`) print timings as
+(:mod:`.run_timing`), ``mujoco`` (:mod:`.mujoco_scene`) and ``grasp``
+(:mod:`.grasp_timing`) print timings as
 ratios against a baseline measured in the same run, because the machines
 they run on are shared and noisy; ``impacts`` (:mod:`.impact_accuracy`) sets
 the couplings against model exchange at every impact (``run`` prints it
@@ -18,7 +19,8 @@ import importlib
 __all__ = ["bench_cli", "BENCHMARKS"]
 
 BENCHMARKS = {"arm": "rnea_timing", "hull": "hull_timing", "fmu": "fmu_timing", "run": "run_timing",
-              "mujoco": "mujoco_scene", "impacts": "impact_accuracy", "placements": "placement_bench"}
+              "mujoco": "mujoco_scene", "impacts": "impact_accuracy", "placements": "placement_bench",
+              "grasp": "grasp_timing"}
 
 
 def bench_cli(args) -> int:

@@ -91,6 +91,8 @@ class HoldResult:
     hold_frequency : float
         The joints' natural frequency during the push, rad/s (below ``grasp.hold_frequency`` where
         :class:`StiffnessRamp` backed off).
+    rhs_evaluations : int
+        Right-hand sides of the coupled ODE the model-exchange solver evaluated (0 for other couplings).
     """
 
     direction: float
@@ -107,6 +109,7 @@ class HoldResult:
     sim_time: float = 0.0
     wall_time: float = 0.0
     hold_frequency: float = float("nan")
+    rhs_evaluations: int = 0
 
     @property
     def contact_links(self) -> list[int]:
@@ -120,7 +123,7 @@ class HoldResult:
                 "grip_turn_rad": self.grip_turn, "hold_frequency_rad_s": self.hold_frequency,
                 "contact_links": self.contact_links,
                 "contact_forces_N": self.contact_forces.tolist(), "sim_time_s": self.sim_time,
-                "wall_time_s": self.wall_time}
+                "wall_time_s": self.wall_time, "rhs_evaluations": self.rhs_evaluations}
 
 
 class StiffnessRamp:
@@ -400,6 +403,6 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                           float(np.hypot(*grip[:2])), float(abs(grip[2])),
                           ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
                           schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall,
-                          float(stiffen.frequency))
+                          float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)))
     finally:
         scene.free(sim)
