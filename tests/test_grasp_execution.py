@@ -16,11 +16,12 @@ from reference import MODELS, SCENARIOS
 
 from octocosim.cli import main
 from octocosim.files.scenario import load_scenario
-from octocosim.run.grasp_run import _plan, approach_time, resolve_grasp_settings
+from octocosim.run.grasp_run import _plan, approach_time, base_motor_force, resolve_grasp_settings
 from octocosim.run.grasp_trial import hold_test, table_hold
 from octocosim.run.scene import Scene
 
 SQUARE_POSE = (0.75, 0.075, 0.0)  # beside the straight 30-link arm, 15 mm off its axis (tests/test_grasp_planning.py)
+SQUARE_DIRECTIONS = [math.pi / 2, 3 * math.pi / 2]
 
 
 def _scene(scenario, **changes):
@@ -44,31 +45,34 @@ def test_disturbance_alone_slips_the_object_at_the_table_friction():
 
 
 @pytest.fixture(scope="module")
-def square_grasp():
+def square_plan():
+    """The true square's grasp planned beside the straight 30-link arm (each worker that runs a direction
+    plans it: the two directions' trials can then run on two workers at once)."""
     scene = _scene("cuboid_30link.yaml", object=str(MODELS / "square_200g.yaml"), object_pose=list(SQUARE_POSE))
     settings = resolve_grasp_settings(scene)
     truth = scene.object_spec.polygon(SQUARE_POSE)
-    mu = float(scene.object_spec.contact.mu)
-    dirs = [math.pi / 2]
-    plan = _plan(scene, "truth", truth, truth, mu, settings, dirs)
+    plan = _plan(scene, "truth", truth, truth, float(scene.object_spec.contact.mu), settings, SQUARE_DIRECTIONS)
     run = settings.model_copy(update={"approach_time": approach_time(scene, plan.q_pre)})
-    # pushed up to 80 % of the prediction: the test asks that it holds that much without slipping
-    holds = [hold_test(scene, plan.q_reference, SQUARE_POSE, a, 1.0, 0.8 * p, run, q_pre=plan.q_pre,
-                       preload=plan.preload)
-             for a, p in zip(dirs, plan.predicted)]
-    return scene, plan, holds
+    # the scenario's ramp: the base motor's force in grasp.ramp_time (8 s), 0.5 N/s here
+    return scene, plan, run, base_motor_force(scene, truth) / settings.ramp_time
 
 
-@pytest.mark.parametrize("k", [0], ids=["push away from the arm"])
-def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_grasp, k):
-    scene, plan, holds = square_grasp
+
+@pytest.mark.parametrize("k", [0, 1], ids=["push away from the arm", "push onto the arm"])
+def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_plan, k):
+    """Pushed up to 80 % of the prediction, the grasp must hold that much without slipping.  Both
+    directions are limited by the base motor (4.0 N predicted); at the default pace (grasp.ramp_time 8 s)
+    they held 4.76 and 4.70 N pushed to slipping; at twice that pace (4 s) 4.83 and 2.47 N."""
+    scene, plan, run, rate = square_plan
     assert plan.success and plan.approach_clearance > 0.0
-    h, predicted = holds[k], plan.predicted[k]
+    predicted = plan.predicted[k]
     assert predicted > 1.0
+    h = hold_test(scene, plan.q_reference, SQUARE_POSE, SQUARE_DIRECTIONS[k], rate, 0.8 * predicted, run,
+                  q_pre=plan.q_pre, preload=plan.preload)
     # the grasp holds its prediction within 20 % (the table holds mu m g of it whatever the grasp)
     assert h.reason == "limit" and h.held >= 0.8 * predicted - 1e-9
     assert h.held > 2 * table_hold(scene.object_spec)
-    # closing the grasp moved the object little (it turns the square by about 0.07 rad: the goal bounds only
+    # closing the grasp moved the object little (it turns the square by about 0.01 rad: the goal bounds only
     # the motion while the disturbance is applied)
     assert h.grip_offset < 5e-3 and h.grip_turn < 0.1
 

@@ -82,8 +82,9 @@ def test_cuboid_30link_grasp_on_the_reconstruction_holds_half_of_what_the_true_s
 
     The true shape's grasp is pushed until the object slips; the model's only until it has held half
     of that (the goal), which saves a third of the time.  One direction (away from the arm, where
-    the base motor limits the hold); the README gives all four.  The default ramp: at twice its pace
-    the object slips at a third of the force (1.8 against 6.2 N, both plans).
+    the base motor limits the hold); the README gives all four.  The default ramp (grasp.ramp_time
+    8 s) is quasi-static, as the prediction is: a ramp four times as fast (2 s) slipped at 1.8 N,
+    against 6.2 N at 4 s, with either plan.
     """
     from octocosim.results.reader import load_results
     from octocosim.run.grasp_run import grasp

@@ -7,6 +7,7 @@ dopri5`` (the baseline, in the same run) and ``rosenbrock`` (the default);
 the benchmark prints the wall time, the coupled ODE's right-hand sides and
 the force held with each, and their ratios.  ``--quick`` pushes away from the
 arm to 80 % of the prediction instead (the suite's test), a shorter trial.
+The ramp is the scenario's (``grasp.ramp_time``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ POSE = (0.75, 0.075, 0.0)
 
 def run(quick: bool = False) -> int:
     from ..files.scenario import load_scenario
-    from ..run.grasp_run import _plan, approach_time, resolve_grasp_settings
+    from ..run.grasp_run import _plan, approach_time, base_motor_force, resolve_grasp_settings
     from ..run.grasp_trial import hold_test
     from ..run.scene import Scene
 
@@ -37,7 +38,8 @@ def run(quick: bool = False) -> int:
         truth = scene.object_spec.polygon(POSE)
         plan = _plan(scene, "truth", truth, truth, float(scene.object_spec.contact.mu), settings, [direction])
         settings = settings.model_copy(update={"approach_time": approach_time(scene, plan.q_pre)})
-        h = hold_test(scene, plan.q_reference, POSE, direction, 1.0, top * plan.predicted[0], settings,
+        rate = base_motor_force(scene, truth) / settings.ramp_time
+        h = hold_test(scene, plan.q_reference, POSE, direction, rate, top * plan.predicted[0], settings,
                       q_pre=plan.q_pre, preload=plan.preload)
         rows.append((method, h))
         print(f"{method:<11} wall {h.wall_time:7.1f} s  simulated {h.sim_time:6.2f} s  right-hand sides "

@@ -192,6 +192,22 @@ def approach_time(scene, q_end) -> float:
     return max(scene.move_time(np.zeros(scene.n), q_end), 1.875 * float(np.max(np.abs(q_end))) / APPROACH_SPEED)
 
 
+def base_motor_force(scene, polygon) -> float:
+    """The force the base motor alone could hold at `polygon`'s centroid, N: its torque limit over the distance.
+
+    The disturbance ramp reaches it in ``grasp.ramp_time``.
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm (its base motor's limit) and the scenario (its first base pose).
+    polygon : shapely Polygon
+        The object, world frame.
+    """
+    lever = float(np.hypot(*(np.asarray(polygon.centroid.coords[0]) - np.asarray(scene.scenario.base_pose[:2]))))
+    return float(arm_parameter(scene.arm, "torque_limit")[0]) / max(lever, 1e-6)
+
+
 def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp:
     from ..grasp.wrap_planning import evaluate_grasp, plan_grasp, wrap_configuration
 
@@ -289,8 +305,7 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
     mu = float(scene.object_spec.contact.mu)
     plans = [_plan(scene, name, poly, truth, mu, settings, dirs) for name, poly in (("model", model),
                                                                                       ("truth", truth))]
-    lever = float(np.hypot(*(np.asarray(truth.centroid.coords[0]) - np.asarray(scenario.base_pose[:2]))))
-    scale = float(arm_parameter(scene.arm, "torque_limit")[0]) / max(lever, 1e-6)
+    scale = base_motor_force(scene, truth)
     rate = scale / settings.ramp_time
     table = table_hold(scene.object_spec)
     for p in (plans[1], plans[0]):  # the truth first: the model's tests may stop at a fraction of its holds
