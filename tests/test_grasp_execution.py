@@ -75,6 +75,8 @@ def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_plan, k
     # closing the grasp moved the object little (it turns the square by about 0.01 rad: the goal bounds only
     # the motion while the disturbance is applied)
     assert h.grip_offset < 5e-3 and h.grip_turn < 0.1
+    # and it had nearly come to rest when the push began (0.5 mm/s and 0.01 rad/s measured)
+    assert h.drift_speed < 2e-3 and h.drift_rate < 0.03
 
 
 def test_grasp_cli_refuses_a_run_without_a_model(tmp_path, capsys):

@@ -93,6 +93,9 @@ class HoldResult:
         :class:`StiffnessRamp` backed off).
     rhs_evaluations : int
         Right-hand sides of the coupled ODE the model-exchange solver evaluated (0 for other couplings).
+    drift_speed, drift_rate : float
+        The object's speed (m/s) and turn rate (rad/s) over the 0.2 s before the push: near zero for a
+        grasp at rest, where the force held means what the prediction means.
     """
 
     direction: float
@@ -110,6 +113,8 @@ class HoldResult:
     wall_time: float = 0.0
     hold_frequency: float = float("nan")
     rhs_evaluations: int = 0
+    drift_speed: float = 0.0
+    drift_rate: float = 0.0
 
     @property
     def contact_links(self) -> list[int]:
@@ -123,7 +128,8 @@ class HoldResult:
                 "grip_turn_rad": self.grip_turn, "hold_frequency_rad_s": self.hold_frequency,
                 "contact_links": self.contact_links,
                 "contact_forces_N": self.contact_forces.tolist(), "sim_time_s": self.sim_time,
-                "wall_time_s": self.wall_time, "rhs_evaluations": self.rhs_evaluations}
+                "wall_time_s": self.wall_time, "rhs_evaluations": self.rhs_evaluations,
+                "drift_speed_m_s": self.drift_speed, "drift_rate_rad_s": self.drift_rate}
 
 
 class StiffnessRamp:
@@ -237,6 +243,10 @@ class SolverSwitch:
 class DisturbanceRamp:
     """Observer: ramps the disturbance force once the grasp holds, and watches for the slip.
 
+    It also measures the object's speed over the last :attr:`DRIFT_WINDOW` before the push
+    (:attr:`drift`): a grasp that is no equilibrium pushes the object on by itself, and the force
+    "held" is then the ramp's value when that drift alone passes the slip bounds.
+
     Parameters
     ----------
     sim : CoSimulation or ModelExchangeSimulation
@@ -257,6 +267,8 @@ class DisturbanceRamp:
         How long the largest force is kept on before the test ends as ``'limit'``, s.
     """
 
+    DRIFT_WINDOW = 0.2  # s
+
     def __init__(self, sim, layout, t_start: float, direction: float, rate: float, max_force: float,
                  slip_distance: float, slip_turn: float, dwell: float = 0.5):
         self.sim, self.layout = sim, layout
@@ -267,6 +279,8 @@ class DisturbanceRamp:
         names = sim.obj.input_names
         self._idx = [names.index("disturbance.fx"), names.index("disturbance.fy")]
         self.start_pose = None
+        self._before = None
+        self.drift = (0.0, 0.0)
         self.held, self.reason, self.done = 0.0, "", False
         self.motion = (0.0, 0.0)
         self.forces = None
@@ -283,12 +297,18 @@ class DisturbanceRamp:
         loop : octocosim.run.loop.ControlLoop
             The loop (unused).
         """
-        if period.t < self.t_start:
-            return
         lay = self.layout
         pose = period.object_outputs[lay.pose]
+        if period.t < self.t_start:
+            if period.t >= self.t_start - self.DRIFT_WINDOW and self._before is None:
+                self._before = (period.t, pose.copy())
+            return
         if self.start_pose is None:
             self.start_pose = pose.copy()
+            if self._before is not None and period.t > self._before[0]:
+                dt = period.t - self._before[0]
+                self.drift = (float(np.hypot(*(pose[:2] - self._before[1][:2]))) / dt,
+                              float(abs(pose[2] - self._before[1][2])) / dt)
         moved = float(np.hypot(*(pose[:2] - self.start_pose[:2])))
         turned = float(abs(pose[2] - self.start_pose[2]))
         force = min(self.rate * (period.t - self.t_start), self.max_force)
@@ -403,6 +423,6 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                           float(np.hypot(*grip[:2])), float(abs(grip[2])),
                           ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
                           schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall,
-                          float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)))
+                          float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)), *ramp.drift)
     finally:
         scene.free(sim)
