@@ -22,6 +22,19 @@ POSE = (0.75, 0.075, 0.0)
 
 
 def run(quick: bool = False) -> int:
+    """Time the square's disturbance test with each model-exchange solver; print both and their ratios.
+
+    Parameters
+    ----------
+    quick : bool
+        Push away from the arm to 80 % of the prediction (the suite's case) instead of onto it until
+        it slips.
+
+    Returns
+    -------
+    int
+        0.
+    """
     from ..files.scenario import load_scenario
     from ..run.grasp_run import _plan, approach_time, base_motor_force, resolve_grasp_settings
     from ..run.grasp_trial import hold_test
