@@ -22,9 +22,9 @@ from .coupling import CoupledPair
 
 __all__ = ["ModelExchangeSimulation", "JACOBIAN_EVERY"]
 
-#: The Rosenbrock-W method's Jacobian (one right-hand side per stiff state) is refreshed every this
-#: many communication intervals (on the 30-link square grasp: 3, 10 and 30 took 433, 350 and 326
-#: thousand right-hand sides with a refresh at every rejected step too, 30 without it 224 thousand).
+#: The Rosenbrock-W method's Jacobian (one right-hand side per stiff state, 33 for the 30-link arm)
+#: is refreshed every this many communication intervals: a W-method keeps its order with a stale
+#: matrix, and the refresh would otherwise be most of the cost.
 JACOBIAN_EVERY = 30
 
 

@@ -307,8 +307,7 @@ class GraspConfig(_Strict):
                                         "joint error while holding, 1/s (0: springs alone)")
     ramp_time: PositiveFloat = Field(8.0, le=1000.0, description="time the disturbance takes to reach the "
                                      "force the base motor alone could hold at the object, s (slow enough to be "
-                                     "quasi-static, as the predicted hold is: the square pushed onto the arm held "
-                                     "2.47 N at 4 s and 4.70 N at 8 s, against 4.00 N predicted)")
+                                     "quasi-static, as the predicted hold is)")
     slip_distance: PositiveFloat = Field(0.005, le=0.1, description="object motion that ends the test, m")
     slip_turn: PositiveFloat = Field(0.05, le=1.0, description="object rotation that ends the test, rad")
     coupling: Literal["model-exchange", "gauss-seidel", "jacobi"] = Field(

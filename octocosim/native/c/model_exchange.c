@@ -15,10 +15,9 @@
  * regularised friction at a link couples stiffly) by forward differences
  * every few communication intervals (jac_every).  A W-method keeps its
  * order with any matrix in place of the Jacobian, so a slightly stale one
- * costs step size, not accuracy: the error control is the same.  On a
- * wrapped 30-link grasp, refreshing it at every rejected step as well
- * (about one per interval: the command steps at each) doubled the cost.
- * It has no Python twin.
+ * costs step size, not accuracy: the error control is the same.  It is
+ * not refreshed at rejected steps: the command steps at every interval,
+ * so there is about one per interval.  It has no Python twin.
  */
 #include <string.h>
 
