@@ -16,7 +16,7 @@ from reference import MODELS, SCENARIOS
 
 from octocosim.cli import main
 from octocosim.files.scenario import load_scenario
-from octocosim.run.grasp_run import _plan, approach_time, base_motor_force, resolve_grasp_settings
+from octocosim.run.grasp_run import _plan, base_motor_force, resolve_grasp_settings, trial_settings
 from octocosim.run.grasp_trial import hold_test, table_hold
 from octocosim.run.scene import Scene
 
@@ -52,7 +52,7 @@ def square_plan():
     settings = resolve_grasp_settings(scene)
     truth = scene.object_spec.polygon(SQUARE_POSE)
     plan = _plan(scene, "truth", truth, truth, float(scene.object_spec.contact.mu), settings, SQUARE_DIRECTIONS)
-    run = settings.model_copy(update={"approach_time": approach_time(scene, plan.q_pre)})
+    run = trial_settings(scene, settings, plan)
     # the scenario's ramp: the base motor's force in grasp.ramp_time (8 s), 0.5 N/s here
     return scene, plan, run, base_motor_force(scene, truth) / settings.ramp_time
 

@@ -36,7 +36,7 @@ def run(quick: bool = False) -> int:
         0.
     """
     from ..files.scenario import load_scenario
-    from ..run.grasp_run import _plan, approach_time, base_motor_force, resolve_grasp_settings
+    from ..run.grasp_run import _plan, base_motor_force, resolve_grasp_settings, trial_settings
     from ..run.grasp_trial import hold_test
     from ..run.scene import Scene
 
@@ -50,7 +50,7 @@ def run(quick: bool = False) -> int:
         settings = resolve_grasp_settings(scene)
         truth = scene.object_spec.polygon(POSE)
         plan = _plan(scene, "truth", truth, truth, float(scene.object_spec.contact.mu), settings, [direction])
-        settings = settings.model_copy(update={"approach_time": approach_time(scene, plan.q_pre)})
+        settings = trial_settings(scene, settings, plan)
         rate = base_motor_force(scene, truth) / settings.ramp_time
         h = hold_test(scene, plan.q_reference, POSE, direction, rate, top * plan.predicted[0], settings,
                       q_pre=plan.q_pre, preload=plan.preload)

@@ -69,13 +69,9 @@ class ModelExchangeSimulation(CoupledPair):
                  atol: float = 1e-9, compiled: bool = True, method: str = "dopri5", stiff=None):
         super().__init__(arm, obj, h, n_cmd)
         self.rtol, self.atol = rtol, atol
-        if method not in ("dopri5", "rosenbrock"):
-            raise ValueError(f"model exchange: method must be 'dopri5' or 'rosenbrock', not {method!r}")
-        if method == "rosenbrock" and (not compiled or not stiff):
-            raise ValueError("model exchange: the Rosenbrock-W method needs the compiled integrator and the stiff "
-                             "states")
-        self.method = method
         self.stiff = np.asarray([] if stiff is None else stiff, dtype=np.int64)
+        self._compiled = bool(compiled)
+        self.method = method
         self.n_steps = self.n_rejected = 0
         self.na = len(arm.md.derivatives)
         self.no = len(obj.md.derivatives)
@@ -87,6 +83,22 @@ class ModelExchangeSimulation(CoupledPair):
         self.n_rhs = 0
         self._eval(self.t, self.x)
         self._native = _NativeStep(self) if compiled else None
+
+    @property
+    def method(self) -> str:
+        """The solver, ``'dopri5'`` or ``'rosenbrock'``; may be changed between steps."""
+        return self._method
+
+    @method.setter
+    def method(self, value: str) -> None:
+        if value not in ("dopri5", "rosenbrock"):
+            raise ValueError(f"model exchange: method must be 'dopri5' or 'rosenbrock', not {value!r}")
+        if value == "rosenbrock" and (not self._compiled or not len(self.stiff)):
+            raise ValueError("model exchange: the Rosenbrock-W method needs the compiled integrator and the stiff "
+                             "states")
+        if value != getattr(self, "_method", value) and getattr(self, "_native", None) is not None:
+            self._native.state.jac_age = -1  # a Jacobian from before a stretch of the other solver is stale
+        self._method = value
 
     def _get_states(self, inst: FMUInstance) -> np.ndarray:
         x = next(p[1] for p in self._parts if p[0] is inst)
@@ -214,22 +226,13 @@ class _NativeStep:
             s.xb[w], s.db[w] = xb.ctypes.data, db.ctypes.data
         s.h, s.rtol, s.atol = sim.h, sim.rtol, sim.atol
         self._fmu_face = fmu_face
-        self._last = None
 
     def step(self) -> None:
         sim, s = self.sim, self.state
         s.arm, s.obj = self._fmu_face(sim.arm), self._fmu_face(sim.obj)
         s.x = sim.x.ctypes.data
         s.t, s.dt, s.n_rhs = sim.t, sim._dt, sim.n_rhs
-        if sim.method == "rosenbrock":
-            if not len(sim.stiff):
-                raise ValueError("model exchange: the Rosenbrock-W method needs the stiff states")
-            if self._last != "rosenbrock":
-                s.jac_age = -1  # a Jacobian from before a stretch of Dormand-Prince is stale
-            code = self.lib.me_rw_step(self.state)
-        else:
-            code = self.lib.me_step(self.state)
-        self._last = sim.method
+        code = (self.lib.me_rw_step if sim.method == "rosenbrock" else self.lib.me_step)(self.state)
         sim.arm.t, sim.obj.t, sim.n_rhs, sim._dt = s.arm.t, s.obj.t, s.n_rhs, s.dt
         sim.n_steps, sim.n_rejected = s.n_steps, s.n_rejected
         if code:

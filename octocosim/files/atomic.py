@@ -151,8 +151,8 @@ def write_csv_atomic(path: str | os.PathLike, header: list[str], rows: Iterable)
 def write_table_csv_atomic(path: str | os.PathLike, header: list[str], blocks: Iterable) -> Path:
     """Write a numeric table as CSV, atomically: the same text as :func:`write_csv_atomic` of its rows.
 
-    A run's trajectory has 10^5 rows of hundreds of floats; formatting each value in Python took a
-    sixth of a 30-link run's wall time, one ``%`` per row takes a fraction of that.
+    A run's trajectory has 10^5 rows of hundreds of floats: one ``%`` per row, not a format call per
+    value.
 
     Parameters
     ----------

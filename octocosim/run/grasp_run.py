@@ -30,7 +30,8 @@ import numpy as np
 
 from ..physics.arm import arm_parameter
 
-__all__ = ["APPROACH_SPEED", "GraspReport", "PlannedGrasp", "approach_time", "grasp", "resolve_grasp_settings"]
+__all__ = ["APPROACH_SPEED", "GraspReport", "PlannedGrasp", "approach_time", "base_motor_force", "grasp",
+           "resolve_grasp_settings", "trial_settings"]
 
 
 @dataclass
@@ -208,10 +209,27 @@ def base_motor_force(scene, polygon) -> float:
     return float(arm_parameter(scene.arm, "torque_limit")[0]) / max(lever, 1e-6)
 
 
-def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp:
-    from ..grasp.wrap_planning import evaluate_grasp, plan_grasp, wrap_configuration
+def trial_settings(scene, settings, plan: PlannedGrasp):
+    """`settings` with the approach time of `plan`'s disturbance tests filled in where it is ``'auto'``.
 
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm.
+    settings : octocosim.files.scenario.GraspConfig
+        As :func:`resolve_grasp_settings` gives them.
+    plan : PlannedGrasp
+        The plan: the approach ends at its pre-grasp, or at its reference without one.
+    """
+    if settings.approach_time != "auto":
+        return settings
+    end = plan.q_reference if plan.q_pre is None else plan.q_pre
+    return settings.model_copy(update={"approach_time": approach_time(scene, end)})
+
+
+def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp:
     from ..errors import OctocosimError
+    from ..grasp.wrap_planning import evaluate_grasp, plan_grasp, wrap_configuration
 
     arm = scene.arm
     try:
@@ -309,9 +327,7 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
     rate = scale / settings.ramp_time
     table = table_hold(scene.object_spec)
     for p in (plans[1], plans[0]):  # the truth first: the model's tests may stop at a fraction of its holds
-        approach = (settings.approach_time if settings.approach_time != "auto"
-                    else approach_time(scene, p.q_reference if p.q_pre is None else p.q_pre))
-        run = settings.model_copy(update={"approach_time": approach})
+        run = trial_settings(scene, settings, p)
         for k, (a, pred) in enumerate(zip(dirs, plans[1].predicted)):
             top = 1.5 * max(pred, scale) + table
             if p.shape == "model" and stop_model_at is not None:

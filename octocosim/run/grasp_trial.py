@@ -164,9 +164,7 @@ class StiffnessRamp:
 
     def __init__(self, controller, gains, frequency: float, t_start: float, t_hold: float,
                  low: float = 12.0, rise: float = 0.5, window: float = 0.02):
-        self.controller, self.limit = controller, controller.gains.torque_limit
-        # K scales with the frequency squared and B with the frequency (hold_gains): per unit frequency
-        self._unit = gains, float(frequency)
+        self.controller, self.limit, self.gains = controller, controller.gains.torque_limit, gains
         self.target, self.t_start, self.t_hold = float(frequency), float(t_start), float(t_hold)
         self.low, self.rise, self.window = min(float(low), self.target), float(rise), float(window)
         self.frequency = None
@@ -176,8 +174,8 @@ class StiffnessRamp:
     def _set(self, w: float) -> None:
         from ..controller.impedance import ImpedanceGains
 
-        g, w0 = self._unit
-        r = w / w0
+        # K scales with the frequency squared and B with the frequency (hold_gains)
+        g, r = self.gains, w / self.target
         self.controller.set_gains(ImpedanceGains(r * r * g.stiffness, r * g.damping, g.inertia, g.torque_kp,
                                                  g.torque_ki, g.torque_kd, g.torque_limit))
         self.frequency = w
