@@ -68,7 +68,7 @@ def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_plan, k
     predicted = plan.predicted[k]
     assert predicted > 1.0
     h = hold_test(scene, plan.q_reference, SQUARE_POSE, SQUARE_DIRECTIONS[k], rate, 0.8 * predicted, run,
-                  q_pre=plan.q_pre, preload=plan.preload)
+                  q_pre=plan.q_pre, preload=plan.preload, polygon=plan.polygon)
     # the grasp holds its prediction within 20 % (the table holds mu m g of it whatever the grasp)
     assert h.reason == "limit" and h.held >= 0.8 * predicted - 1e-9
     assert h.held > 2 * table_hold(scene.object_spec)
@@ -77,6 +77,28 @@ def test_grasp_of_the_true_square_holds_what_its_quality_predicts(square_plan, k
     assert h.grip_offset < 5e-3 and h.grip_turn < 0.1
     # and it had nearly come to rest when the push began (0.5 mm/s and 0.01 rad/s measured)
     assert h.drift_speed < 2e-3 and h.drift_rate < 0.03
+
+
+# the disc where the placement study's 30-link run (seed 2030, evidence model, fixed schedule) left it
+DISC_POSE = (0.40012, 0.08176, 2.92708)
+
+
+def test_a_wrap_off_the_papers_placement_holds_the_disc_still(tmp_path):
+    """Each joint integrating its own error (grasp.hold_internal 1) made this wrap oscillate until it let go:
+    pushed with 0.01 N, the disc passed 5 mm within a second of the hold's start.  With the integral on the
+    disc's motion it must stay put for two seconds under the same push."""
+    path = tmp_path / "disc.yaml"
+    path.write_text(f"name: disc_off_placement\narm: {MODELS / 'arm_30link.yaml'}\nobject: {MODELS / 'circle.yaml'}\n"
+                    f"object_pose: {list(DISC_POSE)}\n")
+    scene = Scene(load_scenario(path, {"simulation.mode": "model-exchange", "simulation.me_method": "rosenbrock"}))
+    settings = resolve_grasp_settings(scene)
+    assert settings.hold_internal < 1.0
+    truth = scene.object_spec.polygon(DISC_POSE)
+    plan = _plan(scene, "truth", truth, truth, float(scene.object_spec.contact.mu), settings, [math.pi / 2])
+    run = trial_settings(scene, settings, plan)
+    h = hold_test(scene, plan.q_reference, DISC_POSE, math.pi / 2, 0.01, 0.02, run, q_pre=plan.q_pre,
+                  preload=plan.preload, polygon=plan.polygon)
+    assert h.reason == "limit" and h.displacement < 1e-3 and abs(h.turn) < 0.01
 
 
 def test_grasp_cli_refuses_a_run_without_a_model(tmp_path, capsys):

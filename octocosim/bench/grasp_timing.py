@@ -53,7 +53,7 @@ def run(quick: bool = False) -> int:
         settings = trial_settings(scene, settings, plan)
         rate = base_motor_force(scene, truth) / settings.ramp_time
         h = hold_test(scene, plan.q_reference, POSE, direction, rate, top * plan.predicted[0], settings,
-                      q_pre=plan.q_pre, preload=plan.preload)
+                      q_pre=plan.q_pre, preload=plan.preload, polygon=plan.polygon)
         rows.append((method, h))
         print(f"{method:<11} wall {h.wall_time:7.1f} s  simulated {h.sim_time:6.2f} s  right-hand sides "
               f"{h.rhs_evaluations:>8}  held {h.held:.3f} N ({h.reason})", flush=True)

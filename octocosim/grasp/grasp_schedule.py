@@ -27,12 +27,15 @@ in place of the Octograsp sequence:
    what its normal force allows; the geometric squeeze alone presses
    lightly and unevenly.
 3. **Hold**: the reference integrates the joint error from where the arm
-   settled, ``q_ref += h rate (q_held - q)``, bounded so that the spring
+   settled, ``q_ref += h rate G (q_held - q)``, bounded so that the spring
    never asks more than the motor's torque limit.  The joint springs alone
    are soft (their stiffness is bounded by the discrete loop's stability);
    the integral gives the grasp a static stiffness that is infinite until
    a motor saturates, which is what the torque-limited quality measure
-   (:mod:`octocosim.grasp.wrench_quality`) assumes.
+   (:mod:`octocosim.grasp.wrench_quality`) assumes.  The gain ``G`` singles
+   out the joint motions that follow a rigid motion of the object
+   (:mod:`octocosim.grasp.hold_integral`): each joint integrating its own
+   error fights the others through the closed wrap.
 
 :func:`hold_gains` gives the joints a stiffer impedance than the
 exploration's for the grasp: each joint at the same natural frequency for
@@ -43,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .hold_integral import hold_integral_gain
 from .sequence import Phase
 
 __all__ = ["GraspSchedule", "hold_gains", "minimum_jerk"]
@@ -134,6 +138,12 @@ class GraspSchedule:
     preload : array_like, shape (n,), optional
         Joint torques of an internal squeeze, N.m, ramped in over the settle time and kept while
         holding (added to the spring's reference as ``preload / stiffness``).
+    projector : callable, optional
+        ``projector(q_held)`` gives the projector onto the joint motions that follow the object's
+        rigid motion (:func:`~octocosim.grasp.hold_integral.object_motion_projector`), evaluated once
+        where the arm settled; without one every joint's error is integrated alike.
+    internal : float
+        Fraction of `hold_rate` for the joint errors outside the projector's range.
 
     Examples
     --------
@@ -152,7 +162,8 @@ class GraspSchedule:
     moving_joint = -1
 
     def __init__(self, q_start, q_target, approach_time: float, settle_time: float, hold_rate: float, gains,
-                 h: float, q_pre=None, close_time: float = 0.0, preload=None):
+                 h: float, q_pre=None, close_time: float = 0.0, preload=None, projector=None,
+                 internal: float = 1.0):
         self.q_start = np.asarray(q_start, float).copy()
         self.q_target = np.asarray(q_target, float).copy()
         self.settle_time = float(settle_time)
@@ -169,6 +180,8 @@ class GraspSchedule:
         self._offset = (np.zeros_like(self.q_target) if preload is None
                         else np.asarray(preload, float) / np.asarray(gains.stiffness, float))
         self._zero = np.zeros_like(self.q_target)
+        self._projector, self.internal = projector, float(internal)
+        self.integral_gain = None
         self.q_held = None
         self._ref = self.q_target.copy()
         self.stage = "approach"
@@ -207,7 +220,10 @@ class GraspSchedule:
         if self.q_held is None:
             self.stage = "hold"
             self.q_held = np.array(q, float)
-        ref = self._ref + self.h * self.hold_rate * (self.q_held - q)
+            n = self.q_held.size
+            P = np.eye(n) if self._projector is None else np.asarray(self._projector(self.q_held), float)
+            self.integral_gain = hold_integral_gain(P, self.internal)
+        ref = self._ref + self.h * self.hold_rate * (self.integral_gain @ (self.q_held - q))
         # the integral holds the joints where they settled; the preload's spring offset rides on top
         lo, hi = q - self._slack - self._offset, q + self._slack - self._offset
         self._ref = np.clip(ref, lo, hi)

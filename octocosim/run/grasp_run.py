@@ -332,7 +332,8 @@ def grasp(scenario, model=None, object_pose=None, directions=None, progress: boo
             top = 1.5 * max(pred, scale) + table
             if p.shape == "model" and stop_model_at is not None:
                 top = stop_model_at * plans[1].holds[k].held
-            h = hold_test(scene, p.q_reference, pose, a, rate, top, run, q_pre=p.q_pre, preload=p.preload)
+            h = hold_test(scene, p.q_reference, pose, a, rate, top, run, q_pre=p.q_pre, preload=p.preload,
+                          polygon=p.polygon)
             p.holds.append(h)
             if progress:
                 print(f"{p.shape}: {math.degrees(a):6.1f} deg held {h.held:.3f} N ({h.reason}), "

@@ -353,7 +353,7 @@ def table_hold(spec) -> float:
 
 
 def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_force: float,
-              settings, q_pre=None, preload=None) -> HoldResult:
+              settings, q_pre=None, preload=None, polygon=None) -> HoldResult:
     """Close the grasp `q_target` on the object at `object_pose`, then push it along `direction` until it slips.
 
     Parameters
@@ -371,12 +371,16 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     max_force : float
         Largest force of the ramp, N.
     settings : octocosim.files.scenario.GraspConfig
-        ``approach_time``, ``close_time``, ``settle_time``, ``hold_frequency``, ``hold_rate``,
+        ``approach_time``, ``close_time``, ``settle_time``, ``hold_frequency``, ``hold_rate``, ``hold_internal``,
         ``slip_distance``, ``slip_turn`` (resolved: no ``auto``).
     q_pre : array_like, shape (n,), optional
         The pre-grasp the arm moves to first, rad.
     preload : array_like, shape (n,), optional
         Joint torques of the squeeze ramped in while settling, N.m.
+    polygon : shapely Polygon, optional
+        The shape the grasp was planned on, where the arm believes it lies: the hold integrates the
+        object's rigid motion as the contacts with it show (``grasp.hold_internal`` of the rate for the
+        rest); without it, every joint's error alike.
 
     Returns
     -------
@@ -384,6 +388,7 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     """
     from ..controller.impedance import JointImpedanceController
     from ..grasp.grasp_schedule import GraspSchedule, hold_gains
+    from ..grasp.hold_integral import object_motion_projector
     from .loop import ControlLoop
 
     wall = time.perf_counter()
@@ -398,9 +403,13 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     try:
         if not hasattr(sim, "obj"):
             raise ValueError(f"grasp.coupling: the disturbance test needs the FMUs, not {scene.scenario.simulation.mode!r}")
+        projector = None
+        if polygon is not None:
+            def projector(q_held):
+                return object_motion_projector(scene.arm, q_held, polygon, gains.stiffness)
         schedule = GraspSchedule(q0, q_target, settings.approach_time, settings.settle_time, settings.hold_rate,
                                  gains, scene.h, q_pre=q_pre, close_time=settings.close_time,
-                                 preload=preload)
+                                 preload=preload, projector=projector, internal=settings.hold_internal)
         ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
                                settings.slip_distance, settings.slip_turn)
         stiffen = StiffnessRamp(ctrl, gains, settings.hold_frequency, schedule.approach_time, schedule.hold_start,
