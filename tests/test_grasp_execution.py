@@ -99,6 +99,9 @@ def test_a_wrap_off_the_papers_placement_holds_the_disc_still(tmp_path):
     h = hold_test(scene, plan.q_reference, DISC_POSE, math.pi / 2, 0.01, 0.02, run, q_pre=plan.q_pre,
                   preload=plan.preload, polygon=plan.polygon)
     assert h.reason == "limit" and h.displacement < 1e-3 and abs(h.turn) < 0.01
+    # the integral acted on the disc's motion (both translations; a turn only through the facets of its
+    # polygon), not on the 30 joints' errors alike
+    assert 2 <= h.object_freedoms <= 3
 
 
 def test_grasp_cli_refuses_a_run_without_a_model(tmp_path, capsys):

@@ -182,6 +182,7 @@ class GraspSchedule:
         self._zero = np.zeros_like(self.q_target)
         self._projector, self.internal = projector, float(internal)
         self.integral_gain = None
+        self.projector_rank = 0  # of the object-motion projector, once the hold has begun
         self.q_held = None
         self._ref = self.q_target.copy()
         self.stage = "approach"
@@ -223,6 +224,7 @@ class GraspSchedule:
             n = self.q_held.size
             P = np.eye(n) if self._projector is None else np.asarray(self._projector(self.q_held), float)
             self.integral_gain = hold_integral_gain(P, self.internal)
+            self.projector_rank = int(round(np.trace(P)))  # a projector's trace is its rank
         ref = self._ref + self.h * self.hold_rate * (self.integral_gain @ (self.q_held - q))
         # the integral holds the joints where they settled; the preload's spring offset rides on top
         lo, hi = q - self._slack - self._offset, q + self._slack - self._offset

@@ -96,6 +96,10 @@ class HoldResult:
     drift_speed, drift_rate : float
         The object's speed (m/s) and turn rate (rad/s) over the 0.2 s before the push: near zero for a
         grasp at rest, where the force held means what the prediction means.
+    object_freedoms : int
+        How many of the object's motions the hold's integral singled out (the projector's rank: 3 for
+        a wrap that sees translation and turn, fewer where the contacts cannot; the joint count when
+        every joint's error is integrated alike).
     """
 
     direction: float
@@ -115,6 +119,7 @@ class HoldResult:
     rhs_evaluations: int = 0
     drift_speed: float = 0.0
     drift_rate: float = 0.0
+    object_freedoms: int = 0
 
     @property
     def contact_links(self) -> list[int]:
@@ -129,7 +134,8 @@ class HoldResult:
                 "contact_links": self.contact_links,
                 "contact_forces_N": self.contact_forces.tolist(), "sim_time_s": self.sim_time,
                 "wall_time_s": self.wall_time, "rhs_evaluations": self.rhs_evaluations,
-                "drift_speed_m_s": self.drift_speed, "drift_rate_rad_s": self.drift_rate}
+                "drift_speed_m_s": self.drift_speed, "drift_rate_rad_s": self.drift_rate,
+                "object_freedoms": self.object_freedoms}
 
 
 class StiffnessRamp:
@@ -430,6 +436,7 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                           float(np.hypot(*grip[:2])), float(abs(grip[2])),
                           ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
                           schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall,
-                          float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)), *ramp.drift)
+                          float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)), *ramp.drift,
+                          schedule.projector_rank)
     finally:
         scene.free(sim)
