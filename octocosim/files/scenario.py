@@ -305,8 +305,8 @@ class GraspConfig(_Strict):
                                           "impedance while grasping, rad/s")
     hold_rate: NonNegativeFloat = Field(30.0, le=1000.0, description="rate of the reference's integral of the "
                                         "joint error while holding, 1/s (0: springs alone)")
-    hold_internal: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
-        0.1, description="the hold integrates the joint error that a rigid motion of the held object explains at "
+    hold_internal: NonNegativeFloat = Field(
+        0.1, le=1.0, description="the hold integrates the joint error that a rigid motion of the held object explains at "
                          "hold_rate, the rest at this fraction of it (1: every joint's error alike, which winds up "
                          "through a closed wrap)")
     ramp_time: PositiveFloat = Field(8.0, le=1000.0, description="time the disturbance takes to reach the "

@@ -142,8 +142,16 @@ class GraspSchedule:
         ``projector(q_held)`` gives the projector onto the joint motions that follow the object's
         rigid motion (:func:`~octocosim.grasp.hold_integral.object_motion_projector`), evaluated once
         where the arm settled; without one every joint's error is integrated alike.
-    internal : float
-        Fraction of `hold_rate` for the joint errors outside the projector's range.
+    internal : float, optional
+        Fraction of `hold_rate` for the joint errors outside the projector's range (default 1: every
+        joint's error alike, and the projector is not evaluated).
+
+    Attributes
+    ----------
+    integral_gain : ndarray, shape (n, n) or None
+        The hold integral's joint gain, set when the hold begins.
+    projector_rank : int
+        The rank of the object-motion projector the gain was built on (``n`` for the plain integral).
 
     Examples
     --------
@@ -222,7 +230,8 @@ class GraspSchedule:
             self.stage = "hold"
             self.q_held = np.array(q, float)
             n = self.q_held.size
-            P = np.eye(n) if self._projector is None else np.asarray(self._projector(self.q_held), float)
+            plain = self._projector is None or self.internal >= 1.0
+            P = np.eye(n) if plain else np.asarray(self._projector(self.q_held), float)
             self.integral_gain = hold_integral_gain(P, self.internal)
             self.projector_rank = int(round(np.trace(P)))  # a projector's trace is its rank
         ref = self._ref + self.h * self.hold_rate * (self.integral_gain @ (self.q_held - q))

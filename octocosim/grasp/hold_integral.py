@@ -4,7 +4,7 @@ A wrap is a closed chain: every contact ties a link to the object.  An
 integral on each joint's own error then fights the others -- a joint that
 gives way to its neighbour's push through the object is driven back by its
 own integral, which its neighbour answers in turn.  Measured on wraps off the
-paper's placement (the README, issue 18), that winds up into a slow
+paper's placement (the README, issue 18), that can wind up into a slow
 oscillation that grows until the wrap lets go, with no disturbance at all.
 What the hold must stop is the object moving, and that is a three-dimensional
 motion: the integral is applied to the part of the joint error that a rigid
@@ -23,8 +23,8 @@ pushed), and the projector onto them is orthogonal in the joints' stiffness
 along its normal (a free link, a link sliding along a face) is then left
 out entirely.
 ``K P`` is then symmetric and positive semi-definite, so the integral stays a
-passive, spring-like action (an oblique projector, ``S G^T+ A``, was measured
-to drive a cuboid's wrap unstable in 0.2 s).
+spring-like action (until a joint's reference reaches its torque bound, which
+is clipped joint by joint); an oblique projector would not be.
 """
 
 from __future__ import annotations
@@ -54,8 +54,15 @@ def object_motion_projector(arm, q, polygon, stiffness, tol: float | None = None
     Returns
     -------
     ndarray, shape (n, n)
-        ``P`` with ``P @ P == P`` and ``K @ P`` symmetric; the identity when no link touches (then
-        there is no object motion to single out).
+        ``P`` with ``P @ P == P`` and ``K @ P`` symmetric, onto the range of ``S`` (of rank 3 where the
+        contacts see the object's translations and turn, less where they cannot: a single face).
+        The identity where no link touches, or no touching link sees the object move: there is no
+        object motion to single out, and every joint's error is integrated alike (the plain hold).
+
+    Raises
+    ------
+    ValueError
+        If `stiffness` is not a vector of positive values, one per joint.
 
     Examples
     --------
@@ -74,8 +81,11 @@ def object_motion_projector(arm, q, polygon, stiffness, tol: float | None = None
     from .grasp_evaluation import evaluate_grasp
 
     q = np.asarray(q, float)
-    K = np.diag(np.asarray(stiffness, float))
+    k = np.asarray(stiffness, float)
     n = q.size
+    if k.shape != (n,) or not np.all(k > 0):
+        raise ValueError(f"object_motion_projector: stiffness must be {n} positive values, not {k.tolist()}")
+    K = np.diag(k)
     if tol is None:
         tol = float(np.max(_radius(arm)))
     contacts = evaluate_grasp(arm, q, polygon, tol=tol).contacts
@@ -88,11 +98,13 @@ def object_motion_projector(arm, q, polygon, stiffness, tol: float | None = None
         r = np.asarray(c.point, float) - centre
         A.append(c.normal @ J)
         GT.append([c.normal[0], c.normal[1], r[0] * c.normal[1] - r[1] * c.normal[0]])
-    # the stiffness-weighted smallest joint motions that follow each object motion along the normals:
-    # a joint motion that moves no contact (A e = 0) is then K-orthogonal to all of them
-    A, Kinv = np.array(A), np.diag(1.0 / np.diag(K))
-    S = Kinv @ A.T @ np.linalg.pinv(A @ Kinv @ A.T) @ np.array(GT)
-    # keep the object motions the contacts can see (a disc's turn moves no normal): an orthonormal basis
+    # the stiffness-weighted smallest joint motions that follow each object motion along the normals
+    # (a joint motion that moves no contact, A e = 0, is then K-orthogonal to all of them), as
+    # K^-1/2 (A K^-1/2)^+ G^T: the same S without squaring the condition number of A
+    w = 1.0 / np.sqrt(k)
+    S = w[:, None] * (np.linalg.pinv(np.array(A) * w, rcond=1e-9) @ np.array(GT))
+    # an orthonormal basis of the object motions the contacts can see.  A polygon's facets make even
+    # a disc's turn visible (weakly), so a model of a disc keeps three
     u, s, _ = np.linalg.svd(S, full_matrices=False)
     S = u[:, s > 1e-9 * max(s.max(), 1e-300)]
     if S.shape[1] == 0:
@@ -110,6 +122,11 @@ def hold_integral_gain(projector: np.ndarray, internal: float) -> np.ndarray:
     internal : float
         Fraction of the rate for the joint errors the object's motion does not explain (1: every joint's
         error alike, the plain joint integral).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        ``P + internal (I - P)``.
 
     Examples
     --------

@@ -437,6 +437,6 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                           ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
                           schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall,
                           float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)), *ramp.drift,
-                          schedule.projector_rank)
+                          object_freedoms=schedule.projector_rank)
     finally:
         scene.free(sim)
