@@ -19,7 +19,7 @@ from ..physics.arm import arm_parameter
 from .wrap_geometry import capsule_depth
 from .wrench_quality import Contact, GraspWrenchSet
 
-__all__ = ["GraspEvaluation", "evaluate_grasp"]
+__all__ = ["GraspEvaluation", "evaluate_grasp", "grasp_contacts"]
 
 
 @dataclass(frozen=True)
@@ -103,16 +103,49 @@ def evaluate_grasp(arm, q, polygon, mu: float = 0.3, tol: float = 5e-4, merge: f
     >>> ev.contact_links, round(ev.penetration, 9), ev.epsilon
     ([1, 2], 0.0, 0.0)
     """
+    r = float(np.max(arm_parameter(arm, "radius"))) if radius is None else radius
+    o = np.asarray(polygon.centroid.coords[0]) if reference is None else np.asarray(reference, float)
+    if length is None:
+        length = float(np.max(np.linalg.norm(np.asarray(polygon.exterior.coords)[:-1] - o, axis=1)))
+    contacts, gaps, depth = grasp_contacts(arm, q, polygon, mu, tol, merge, r)
+    W = GraspWrenchSet.from_arm(arm, q, contacts, reference=o, length=length)
+    eps = W.epsilon().epsilon if contacts else 0.0
+    sq = W.max_squeeze().scale if contacts else 0.0
+    return GraspEvaluation(contacts, eps, sq, depth, gaps, W)
+
+
+def grasp_contacts(arm, q, polygon, mu: float = 0.3, tol: float = 5e-4, merge: float = 5e-3,
+                   radius=None) -> tuple[list, np.ndarray, float]:
+    """The contacts of `arm` at `q` on `polygon`, as :func:`evaluate_grasp` finds them, without the quality.
+
+    Parameters
+    ----------
+    arm, q, polygon, mu, tol, merge, radius
+        As for :func:`evaluate_grasp`.
+
+    Returns
+    -------
+    contacts : list of octocosim.grasp.wrench_quality.Contact
+    gaps : ndarray, shape (n,)
+        Each link's capsule clearance, m.
+    penetration : float
+        The deepest capsule overlap with the polygon, m (0 when clear).
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> from shapely.geometry import box
+    >>> contacts, gaps, depth = grasp_contacts(example_arm(2), [0.0, 0.0], box(0.05, 0.02, 0.15, 0.12))
+    >>> sorted({c.link for c in contacts}), round(depth, 9)
+    ([1, 2], 0.0)
+    """
     import shapely
     from shapely.geometry import LineString, Point
     from shapely.ops import nearest_points
 
     r = float(np.max(arm_parameter(arm, "radius"))) if radius is None else radius
     pts = np.asarray(arm.link_points(np.asarray(q, float)), float)
-    o = np.asarray(polygon.centroid.coords[0]) if reference is None else np.asarray(reference, float)
     verts = np.asarray(polygon.exterior.coords)[:-1]
-    if length is None:
-        length = float(np.max(np.linalg.norm(verts - o, axis=1)))
     boundary = polygon.exterior
     contacts, gaps, depth = [], np.zeros(arm.n), 0.0
     for k in range(arm.n):
@@ -140,7 +173,4 @@ def evaluate_grasp(arm, q, polygon, mu: float = 0.3, tol: float = 5e-4, merge: f
                 kept.append((g, x, y))
         for _, x, y in kept:
             contacts.append(Contact(k + 1, y, y - x, mu))
-    W = GraspWrenchSet.from_arm(arm, q, contacts, reference=o, length=length)
-    eps = W.epsilon().epsilon if contacts else 0.0
-    sq = W.max_squeeze().scale if contacts else 0.0
-    return GraspEvaluation(contacts, eps, sq, float(max(depth, 0.0)), gaps, W)
+    return contacts, gaps, float(max(depth, 0.0))

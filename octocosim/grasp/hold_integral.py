@@ -18,11 +18,11 @@ the normal components of the object's displacement at each contact
 (``[n_i, r_i x n_i]``), ``S = K^-1 A^T (A K^-1 A^T)^+ G^T`` are the joint
 motions of least spring energy with which the links follow a rigid
 displacement of the object (as the compliant arm does when the object is
-pushed), and the projector onto them is orthogonal in the joints' stiffness
-``K``: ``P = S (S^T K S)^-1 S^T K``.  A joint motion that moves no contact
-along its normal (a free link, a link sliding along a face) is then left
-out entirely.
-``K P`` is then symmetric and positive semi-definite, so the integral stays a
+pushed), and the projector onto their range is orthogonal in the joints'
+stiffness ``K``: ``P = U (U^T K U)^-1 U^T K`` with ``U`` an orthonormal basis of
+it.  A joint motion that moves no contact along its normal (a free link, a
+link sliding along a face) is left out of ``P``: only the small fraction
+integrates it.  ``K P`` is symmetric and positive semi-definite, so the integral stays a
 spring-like action (until a joint's reference reaches its torque bound, which
 is clipped joint by joint); an oblique projector would not be.
 """
@@ -78,7 +78,7 @@ def object_motion_projector(arm, q, polygon, stiffness, tol: float | None = None
     >>> bool(np.allclose(P @ P, P)), bool(np.allclose(K @ P, (K @ P).T)), int(round(np.trace(P)))
     (True, True, 2)
     """
-    from .grasp_evaluation import evaluate_grasp
+    from .grasp_evaluation import grasp_contacts
 
     q = np.asarray(q, float)
     k = np.asarray(stiffness, float)
@@ -88,7 +88,7 @@ def object_motion_projector(arm, q, polygon, stiffness, tol: float | None = None
     K = np.diag(k)
     if tol is None:
         tol = float(np.max(_radius(arm)))
-    contacts = evaluate_grasp(arm, q, polygon, tol=tol).contacts
+    contacts = grasp_contacts(arm, q, polygon, tol=tol)[0]  # the contacts alone: no quality LPs
     if not contacts:
         return np.eye(n)
     centre = np.asarray(polygon.centroid.coords[0], float)
