@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from shapely import MultiPoint, Point, Polygon
 
@@ -104,11 +104,19 @@ point_sets = st.integers(8, 40).flatmap(lambda n: st.tuples(
 
 
 def _same_polygon(p, q, tol=1e-9):
-    return p.symmetric_difference(q).area <= tol * max(p.area, q.area)
+    # by the boundaries' distance, not by an overlay: GEOS's overlay can fail on two copies of one polygon
+    # that differ by rounding (hypothesis found two 2e-16-apart copies whose intersection came out empty)
+    size = math.sqrt(max(p.area, q.area))
+    return p.hausdorff_distance(q) <= tol * size and abs(p.area - q.area) <= tol * max(p.area, q.area)
 
 
 @settings(max_examples=60, deadline=None)
 @given(point_sets, st.floats(-math.pi, math.pi), st.floats(-50, 50), st.floats(-50, 50))
+# the case on which the overlay-based comparison failed (a fresh environment's run of the suite)
+@example(([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 1.5, 1.25, 1.75, 1.875, 2.5, 2.75, 3.75, 3.734375, 4.5, 4.875,
+           4.798830214860996, 5.25, 0.5, 0.25, 0.125, 0.0625, 0.015625],
+          [1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.75, 1.0, 1.0, 1.0,
+           0.515625, 1.0, 1.0, 1.0], 0.2), -1.5285392014549537, 0.0, 0.0)
 def test_invariant_under_rotation_and_translation(data, theta, dx, dy):
     ang, r, a = data
     pts = _star_points(ang, r) + [0.3, -0.2]
