@@ -7,6 +7,8 @@ implicit one takes about one step per millisecond; these tests check that it is 
 
 from __future__ import annotations
 
+import ctypes
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -209,3 +211,58 @@ def test_model_exchange_rosenbrock_w_needs_the_compiled_integrator_and_the_stiff
             ModelExchangeSimulation(sim.arm, sim.obj, scene.h, scene.n, method="rk4")
     finally:
         scene.free(sim)
+
+
+def _decay(nominal=None):
+    """x' = -k x from x(0) = 1e-6, so that the absolute tolerance, not the relative one, sets the steps."""
+    x, u, p = ca.SX.sym("x", 1), ca.SX.sym("u", 1), ca.SX.sym("p", 2)
+    nom = None if nominal is None else ca.Function("nominal", [p], [p[1]])
+    return OdeModel("decay_nominal" if nominal else "decay_plain", [Variable("x", 1e-6)], [Variable("u")],
+                    [Variable("k", 50.0), Variable("n", 1.0 if nominal is None else nominal)], [Variable("y")],
+                    ca.Function("rhs", [x, u, p], [-p[0] * x + u]), ca.Function("out", [x, u, p], [x]),
+                    nominal=nom, stiff_states=("x",))
+
+
+@pytest.mark.parametrize("method", [0.0, 1.0], ids=["dopri5", "rosenbrock"])
+def test_the_integrators_allow_each_state_atol_times_its_nominal(method):
+    """The same decay, tolerance and steps; a nominal of 1e4 (a parameter of the FMU) lets the error grow
+    by orders of magnitude, and the loose answer is still within what its tolerance allows."""
+    settings = {"solver.method": method, "solver.rtol": 1e-12, "solver.atol": 1e-12}
+    exact = 1e-6 * np.exp(-50.0 * 0.2)
+    plain = abs(_run(_decay(), settings, seconds=0.2, h=0.05) - exact)
+    tight = abs(_run(_decay(1.0), settings, seconds=0.2, h=0.05) - exact)
+    loose = abs(_run(_decay(1.0), {**settings, "n": 1e4}, seconds=0.2, h=0.05) - exact)
+    assert tight == pytest.approx(plain, rel=1e-6, abs=1e-20)  # nominal 1 is the default
+    assert loose > 100 * max(tight, 1e-18) and loose < 1e-5
+
+
+def test_the_object_reports_the_nominals_its_integrators_use():
+    """Heading and rate of turn: 1 / r_g, with r_g the radius of gyration of a uniform square
+    (a / sqrt 6), following the inertia parameter; every other state 1."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+
+    from octocosim.files.object_file import ObjectSpec
+    from octocosim.physics.object_model import object_model
+
+    spec = ObjectSpec.from_dict({"name": "sq", "mass": 0.2, "shape": {"kind": "square", "side": 0.1}})
+    path = build_fmu(object_model(spec, 2), 2, "me")
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.modelExchange.modelIdentifier)
+    fmu.instantiate()
+    try:
+        nx = md.numberOfContinuousStates
+        got = []
+        for inertia in (None, 4 * 0.2 * 0.1 ** 2 / 6):  # the spec's, then a ring-like body's
+            if inertia is not None:
+                fmu.setReal([vr["inertia"]], [inertia])
+            nominals = (ctypes.c_double * nx)()
+            fmu.getNominalsOfContinuousStates(nominals, nx)
+            got.append(np.array(nominals))
+    finally:
+        fmu.freeInstance()
+    for nominal, r_g in zip(got, (0.1 / np.sqrt(6), 0.2 / np.sqrt(6))):
+        expected = np.ones(nx)
+        expected[[2, 5]] = 1 / r_g
+        np.testing.assert_allclose(nominal, expected, rtol=1e-12)

@@ -166,6 +166,17 @@ def _stiff_jacobian(rhs: ca.Function, stiff: list[int]) -> ca.Function:
     return ca.Function("ocs_jac", [x, u, p], [jac], ["x", "u", "p"], ["J"])
 
 
+def _nominal(model: OdeModel) -> ca.Function:
+    """``ocs_nominal(p)``: the states' nominal values (:attr:`OdeModel.nominal`, default 1 each), dense."""
+    p = ca.SX.sym("p", len(model.parameters))
+    fun = model.nominal
+    if fun is None:
+        value = ca.SX.ones(len(model.states), 1)
+    else:
+        value = (fun.expand() if fun.is_a("MXFunction") else fun)(p)
+    return ca.Function("ocs_nominal", [p], [ca.densify(value)], ["p"], ["nominal"])
+
+
 def _deps(fun: ca.Function, iind: int, nrows: int) -> list[list[int]]:
     """For each output row of `fun`, the columns of input `iind` it depends on."""
     if fun.size1_in(iind) == 0 or nrows == 0:
@@ -274,6 +285,8 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
     jac = (_stiff_jacobian(rhs, stiff) if model.stiff_jacobian is None
            else _as_sx(model.stiff_jacobian, "ocs_jac", model.expand))
     cg.add(jac)
+    nominal = _nominal(model)
+    cg.add(nominal)
     functions_c = cg.dump()
 
     names = [""] * vr_end
@@ -303,10 +316,10 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
         f"#define OCS_VR_S {vr_s}",
         f"#define OCS_VR_I {vr_i}",
         f"#define OCS_VR_END {vr_end}",
-        f"#define OCS_SZ_ARG {max(rhs.sz_arg(), out.sz_arg(), jac.sz_arg(), 3)}",
-        f"#define OCS_SZ_RES {max(rhs.sz_res(), out.sz_res(), jac.sz_res(), 1)}",
-        f"#define OCS_SZ_IW {max(rhs.sz_iw(), out.sz_iw(), jac.sz_iw())}",
-        f"#define OCS_SZ_W {max(rhs.sz_w(), out.sz_w(), jac.sz_w())}",
+        f"#define OCS_SZ_ARG {max(rhs.sz_arg(), out.sz_arg(), jac.sz_arg(), nominal.sz_arg(), 3)}",
+        f"#define OCS_SZ_RES {max(rhs.sz_res(), out.sz_res(), jac.sz_res(), nominal.sz_res(), 1)}",
+        f"#define OCS_SZ_IW {max(rhs.sz_iw(), out.sz_iw(), jac.sz_iw(), nominal.sz_iw())}",
+        f"#define OCS_SZ_W {max(rhs.sz_w(), out.sz_w(), jac.sz_w(), nominal.sz_w())}",
         f"#define OCS_NS {len(stiff)}",
         "#define OCS_STIFF {" + (", ".join(str(i) for i in stiff) or "0") + "}",
         f"#define OCS_DEFAULT_METHOD {float(model.default_solver_method)!r}",

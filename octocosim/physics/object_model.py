@@ -254,8 +254,24 @@ def object_model(spec: ObjectSpec, n_links: int, link_radius: float | Sequence[f
                      ca.Function("rhs", [X, U, P], [xdot]), ca.Function("out", [X, U, P], [y]),
                      description=f"free planar object ({tag} vertices) on a table, in contact with {n} capsule links",
                      expand=False, stiff_states=("vx", "vy", "omega"),
-                     stiff_jacobian=_table_friction_jacobian(len(states), len(inputs), items, pidx))
+                     stiff_jacobian=_table_friction_jacobian(len(states), len(inputs), items, pidx),
+                     nominal=_nominal(len(states), items, pidx))
     return model
+
+
+def _nominal(nx: int, items, pidx) -> ca.Function:
+    """The states' nominal values: 1 (m, m/s, N.s), but ``1 / r_g`` for the heading and the rate of turn.
+
+    A turn by ``e / r_g`` rad (``r_g = sqrt(inertia / mass)``, the radius of gyration) moves the
+    object's mass as far, in the mean, as a shift by ``e`` m; so the embedded integrators allow
+    the heading and omega the same error, in those terms, as x, y, vx and vy.  With a nominal of
+    1 the rate of turn alone, held to 1e-8 rad/s, rejected a fifth of the object's steps during
+    cuboid_30link.
+    """
+    p = ca.SX.sym("p", len(items))
+    r_g = ca.sqrt(p[pidx["inertia"]] / p[pidx["mass"]])
+    nominal = ca.vertcat(1, 1, 1 / r_g, 1, 1, 1 / r_g, ca.SX.ones(nx - 6, 1))
+    return ca.Function("object_nominal", [p], [nominal], ["p"], ["nominal"])
 
 
 def _table_friction_jacobian(nx: int, nu: int, items, pidx) -> ca.Function:

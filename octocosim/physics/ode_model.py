@@ -77,6 +77,12 @@ class OdeModel:
         ``J(x, u, p)``, the columns of d(rhs)/dx at `stiff_states`; an
         approximation that captures the stiffness will do (a W-method).  Default:
         exact, by automatic differentiation.
+    nominal : casadi.Function, optional
+        ``nominal(p)``, one positive value per state: the size of a change in
+        the state that matters as much as a change of 1 in a state of nominal
+        1.  The co-simulation FMU's integrators allow state ``i`` an absolute
+        error of ``atol * nominal_i``, and ``GetNominalsOfContinuousStates``
+        returns it.  Default: 1 for every state.
 
     Examples
     --------
@@ -110,6 +116,9 @@ class OdeModel:
     #: ``J(x, u, p)``, columns of d(rhs)/dx at `stiff_states`, for the Rosenbrock-W integrator; it
     #: is a W-method, so an approximation that captures the stiffness will do (default: exact, by AD).
     stiff_jacobian: object = None
+    #: ``nominal(p)``: per state, the change that matters as much as 1 in a state of nominal 1;
+    #: the embedded integrators' absolute tolerance on state i is ``atol * nominal_i`` (default: 1).
+    nominal: object = None
 
     @property
     def x0(self) -> np.ndarray:
@@ -154,6 +163,11 @@ class OdeModel:
                 raise ValueError(f"{self.name}.{fname}: input sizes {got}, expected {sizes}")
             if fun.size1_out(0) != nout:
                 raise ValueError(f"{self.name}.{fname}: output size {fun.size1_out(0)}, expected {nout}")
+        if self.nominal is not None and (self.nominal.n_in() != 1 or self.nominal.n_out() != 1
+                                         or self.nominal.size1_in(0) != len(self.parameters)
+                                         or self.nominal.size1_out(0) != len(self.states)):
+            raise ValueError(f"{self.name}.nominal: expected p ({len(self.parameters)}) -> one value per state "
+                             f"({len(self.states)})")
         names = [v.name for v in self.states + self.inputs + self.parameters + self.outputs]
         dup = {n for n in names if names.count(n) > 1}
         if dup:

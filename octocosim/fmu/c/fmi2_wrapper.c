@@ -337,8 +337,9 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
     size_t i;
-    if (!c) return fmi2Error;
-    for (i = 0; i < nx; i++) x_nominal[i] = 1.0;
+    if (!ocs_usable(C, "fmi2GetNominalsOfContinuousStates")) return fmi2Error;
+    if (ocs_update_nominal(C)) return fmi2Error;
+    for (i = 0; i < nx && i < (size_t)OCS_NX; i++) x_nominal[i] = C->nominal[i];
     return fmi2OK;
 }
 

@@ -521,8 +521,9 @@ fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuous
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates) {
     size_t i;
-    if (!instance) return fmi3Error;
-    for (i = 0; i < nContinuousStates; i++) nominals[i] = 1.0;
+    if (!ocs_usable(C, "fmi3GetNominalsOfContinuousStates")) return fmi3Error;
+    if (ocs_update_nominal(C)) return fmi3Error;
+    for (i = 0; i < nContinuousStates && i < (size_t)OCS_NX; i++) nominals[i] = C->nominal[i];
     return fmi3OK;
 }
 

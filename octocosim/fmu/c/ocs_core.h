@@ -85,6 +85,7 @@ typedef struct ocs_inst {
     int piv[OCS_A(OCS_NS)];
     double xs[OCS_A(OCS_NX)];
     double xn[OCS_A(OCS_NX)];
+    double nominal[OCS_A(OCS_NX)]; /* ocs_nominal(p): the absolute tolerance of state i is atol * nominal[i] */
 } ocs_inst;
 
 static const double ocs_start_x[OCS_A(OCS_NX)] = OCS_START_X;
@@ -159,6 +160,25 @@ static int ocs_rhs_at(ocs_inst *c, const double *x, double *xdot) {
                  ocs_var_name(OCS_VR_X + bad), xdot[bad], c->d.time);
         return 1;
     }
+    return 0;
+}
+
+/* the states' nominal values at the current parameters (they may depend on them, e.g. on the
+ * object's radius of gyration); non-zero unless every one is finite and positive */
+static int ocs_update_nominal(ocs_inst *c) {
+    int i;
+    c->arg[0] = c->d.p;
+    c->res[0] = c->nominal;
+    if (ocs_nominal(c->arg, c->res, c->iw, c->w, 0)) {
+        ocs_logf(c, OCS_ERROR, "logStatusError", "evaluating the states' nominal values failed at t=%g", c->d.time);
+        return 1;
+    }
+    for (i = 0; i < OCS_NX; i++)
+        if (!(c->nominal[i] > 0) || !isfinite(c->nominal[i])) {
+            ocs_logf(c, OCS_ERROR, "logStatusError", "the nominal value of %s is %g at t=%g; it must be finite and > 0",
+                     ocs_var_name(OCS_VR_X + i), c->nominal[i], c->d.time);
+            return 1;
+        }
     return 0;
 }
 
@@ -347,7 +367,7 @@ static int ocs_dopri5(ocs_inst *c, double t0, double H) {
     const double t_end = t0 + H;
     double t = t0, h, err, fac;
     int i, s, j, last, n = 0;
-    if (ocs_rhs_at(c, c->d.x, c->k[0])) return OCS_ERROR;
+    if (ocs_update_nominal(c) || ocs_rhs_at(c, c->d.x, c->k[0])) return OCS_ERROR;
     h = c->d.h_next > 0 ? c->d.h_next : H;
     while (t < t_end) {
         if (++n > OCS_MAX_STEPS) {
@@ -373,7 +393,7 @@ static int ocs_dopri5(ocs_inst *c, double t0, double H) {
                 double e = 0, sc;
                 for (j = 0; j < 7; j++) e += ocs_dp_e[j] * c->k[j][i];
                 e *= hs;
-                sc = atol + rtol * fmax(fabs(c->d.x[i]), fabs(c->xn[i]));
+                sc = atol * c->nominal[i] + rtol * fmax(fabs(c->d.x[i]), fabs(c->xn[i]));
                 err += (e / sc) * (e / sc);
             }
             err = sqrt(err / OCS_NX);
@@ -507,7 +527,7 @@ static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
     double *g = c->xn; /* h J sum_j g_ij k_j, then the new state */
     int i, s, j, last, n = 0;
     h = c->d.h_next > 0 ? c->d.h_next : H;
-    if (ocs_jacobian(c, c->d.x)) return OCS_ERROR;
+    if (ocs_update_nominal(c) || ocs_jacobian(c, c->d.x)) return OCS_ERROR;
     while (t < t_end) {
         if (++n > OCS_MAX_STEPS) {
             ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: more than %d integrator steps in [%g, %g]",
@@ -554,7 +574,7 @@ static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
                 e += (ocs_rw_b[s] - ocs_rw_bhat[s]) * c->k[s][i];
             }
             c->xs[i] = xn;
-            sc = atol + rtol * fmax(fabs(c->d.x[i]), fabs(xn));
+            sc = atol * c->nominal[i] + rtol * fmax(fabs(c->d.x[i]), fabs(xn));
             err += (e / sc) * (e / sc);
         }
         err = sqrt(err / OCS_NX);
