@@ -266,3 +266,20 @@ def test_the_object_reports_the_nominals_its_integrators_use():
         expected = np.ones(nx)
         expected[[2, 5]] = 1 / r_g
         np.testing.assert_allclose(nominal, expected, rtol=1e-12)
+
+
+def test_the_model_exchange_integrator_takes_each_fmus_nominals():
+    """square_4link's coupled pair: the square's heading and rate of turn (states 2 and 5 of the
+    object, after the arm's) are allowed atol / r_g, r_g = a / sqrt 6 for the 0.1 m square; the
+    arm's states atol."""
+    sc = load_scenario(SCENARIOS / "square_4link.yaml", {"simulation.mode": "model-exchange"})
+    scene = Scene(sc)
+    sim = scene.simulation(sc.base_pose, np.zeros(scene.n), sc.object_pose)
+    try:
+        atol = sim._atol / sim.atol
+        na = sim.na
+        np.testing.assert_allclose(atol[:na], 1.0)
+        np.testing.assert_allclose(atol[[na + 2, na + 5]], np.sqrt(6) / 0.1, rtol=1e-12)
+        assert np.all(np.delete(atol[na:], [2, 5]) == 1.0)
+    finally:
+        scene.free(sim)

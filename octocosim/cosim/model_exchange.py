@@ -46,7 +46,9 @@ class ModelExchangeSimulation(CoupledPair):
     n_cmd : int
         Number of motor commands.
     rtol, atol : float
-        Relative and absolute tolerance of the solver's error control, per state.
+        Relative and absolute tolerance of the solver's error control, per state; state ``i``'s
+        absolute tolerance is `atol` times the nominal value its FMU reports for it
+        (``GetNominalsOfContinuousStates``).
     compiled : bool
         Integrate in C (``native/c/model_exchange.c``), bit for bit as the Python code here does.
     method : {'dopri5', 'rosenbrock'}
@@ -80,6 +82,8 @@ class ModelExchangeSimulation(CoupledPair):
         self._parts = [(arm, np.zeros(self.na), np.zeros(self.na), slice(0, self.na)),
                        (obj, np.zeros(self.no), np.zeros(self.no), slice(self.na, None))]
         self.x = np.concatenate([self._get_states(arm), self._get_states(obj)])
+        self._atol = np.zeros(self.na + self.no)
+        self._read_nominals()
         self.n_rhs = 0
         self._eval(self.t, self.x)
         self._native = _NativeStep(self) if compiled else None
@@ -99,6 +103,13 @@ class ModelExchangeSimulation(CoupledPair):
         if value != getattr(self, "_method", value) and getattr(self, "_native", None) is not None:
             self._native.state.jac_age = -1  # a Jacobian from before a stretch of the other solver is stale
         self._method = value
+
+    def _read_nominals(self) -> None:
+        """Each state's absolute tolerance: `atol` times the nominal value its FMU gives it."""
+        for inst, xb, _, sl in self._parts:
+            nominal = np.zeros(len(xb))
+            inst.get_nominals(nominal)
+            self._atol[sl] = self.atol * nominal
 
     def _get_states(self, inst: FMUInstance) -> np.ndarray:
         x = next(p[1] for p in self._parts if p[0] is inst)
@@ -151,7 +162,7 @@ class ModelExchangeSimulation(CoupledPair):
                 ks.append(self._eval(t + self._C[i] * dt, xi))
             x_new = x + dt * sum(b * k for b, k in zip(self._A[6], ks[:6]))
             err_vec = dt * sum(e * k for e, k in zip(self._E, ks))
-            scale = self.atol + self.rtol * np.maximum(np.abs(x), np.abs(x_new))
+            scale = self._atol + self.rtol * np.maximum(np.abs(x), np.abs(x_new))
             err = float(np.sqrt(np.mean((err_vec / scale) ** 2)))
             if err <= 1.0:
                 t, x, k0 = t + dt, x_new, ks[6]
@@ -173,6 +184,7 @@ class ModelExchangeSimulation(CoupledPair):
         """
         self.arm.reset(start_values, self.t)
         self.x[:] = np.concatenate([self._get_states(self.arm), self.x[self.na:]])
+        self._read_nominals()
         self._eval(self.t, self.x)
 
 
@@ -197,7 +209,8 @@ class _NativeStep:
                         + [(k, p) for k in ("k", "xi", "x_new", "ev", "sq")]
                         + [(k, d) for k in ("t", "h", "dt", "rtol", "atol")] + [("n_rhs", ll), ("err", _Error)]
                         + [("ns", ll)] + [(k, p) for k in ("stiff", "jac", "lu", "piv", "gs")]
-                        + [(k, ll) for k in ("n_steps", "n_rejected", "jac_every", "jac_age")])
+                        + [(k, ll) for k in ("n_steps", "n_rejected", "jac_every", "jac_age")]
+                        + [("atol_vec", p)])
 
         self.sim, self.lib = sim, packaged_library("model_exchange")
         for f in (self.lib.me_step, self.lib.me_rw_step):
@@ -225,6 +238,7 @@ class _NativeStep:
             s.get_derivatives[w] = ctypes.cast(getattr(dll, deriv), p).value
             s.xb[w], s.db[w] = xb.ctypes.data, db.ctypes.data
         s.h, s.rtol, s.atol = sim.h, sim.rtol, sim.atol
+        s.atol_vec = sim._atol.ctypes.data  # updated in place by _read_nominals
         self._fmu_face = fmu_face
 
     def step(self) -> None:

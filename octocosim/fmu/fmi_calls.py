@@ -160,6 +160,18 @@ class Fmi2Calls(_Calls):
         """
         return self.dll.fmi2GetContinuousStates(self.c, x, n)
 
+    def get_nominals(self, x, n: int) -> int:
+        """Model exchange: read the continuous states' nominal values into `x`; returns the status.
+
+        Parameters
+        ----------
+        x : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
+        return self.dll.fmi2GetNominalsOfContinuousStates(self.c, x, n)
+
     def set_continuous_states(self, x, n: int) -> int:
         """Model exchange: set the continuous states from `x`; returns the status.
 
@@ -345,6 +357,18 @@ class Fmi3Calls(_Calls):
             Number of continuous states.
         """
         return self.dll.fmi3GetContinuousStates(self.c, x, n)
+
+    def get_nominals(self, x, n: int) -> int:
+        """Model exchange: read the continuous states' nominal values into `x`; returns the status.
+
+        Parameters
+        ----------
+        x : ctypes pointer to c_double
+            Buffer of `n` doubles.
+        n : int
+            Number of continuous states.
+        """
+        return self.dll.fmi3GetNominalsOfContinuousStates(self.c, x, n)
 
     def set_continuous_states(self, x, n: int) -> int:
         """Model exchange: set the continuous states from `x`; returns the status.

@@ -283,6 +283,16 @@ class FMUInstance:
         """
         self.check(self.calls.get_continuous_states(self._pointer(x), len(x)), "getting states")
 
+    def get_nominals(self, x: np.ndarray) -> None:
+        """Model exchange: read the continuous states' nominal values into the float64 array `x`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Contiguous float64 buffer, one element per continuous state.
+        """
+        self.check(self.calls.get_nominals(self._pointer(x), len(x)), "getting the states' nominal values")
+
     def set_continuous_states(self, x: np.ndarray) -> None:
         """Model exchange: set the continuous states from the float64 array `x`.
 

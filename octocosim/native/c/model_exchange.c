@@ -51,6 +51,7 @@ typedef struct {
     long long n_steps, n_rejected;
     long long jac_every; /* refresh the Jacobian every this many intervals */
     long long jac_age;   /* intervals since the last refresh; < 0: none yet */
+    const double *atol_vec; /* N: each state's absolute tolerance, atol times its FMU's nominal value */
 } me_state;
 
 static const double me_a[7][6] = {{0},
@@ -153,7 +154,7 @@ long long me_step(me_state *s) {
             s->ev[i] = dt * e;
             ax = fabs(x[i]);
             an = fabs(s->x_new[i]);
-            sc = s->atol + s->rtol * (ax > an ? ax : an);
+            sc = s->atol_vec[i] + s->rtol * (ax > an ? ax : an);
             s->sq[i] = (s->ev[i] / sc) * (s->ev[i] / sc);
         }
         err = sqrt(pairwise_sum(s->sq, N) / (double)N);
@@ -311,7 +312,7 @@ long long me_rw_step(me_state *s) {
             s->x_new[i] = xn;
             ax = fabs(x[i]);
             an = fabs(xn);
-            sc = s->atol + s->rtol * (ax > an ? ax : an);
+            sc = s->atol_vec[i] + s->rtol * (ax > an ? ax : an);
             err += (e / sc) * (e / sc);
         }
         err = sqrt(err / (double)N);
