@@ -59,3 +59,16 @@ def test_missing_compiler_is_a_clear_error(tmp_path, monkeypatch):
     finally:
         build.find_c_compiler.cache_clear()
     assert not list(tmp_path.glob("casadi/*/cg_nocc.so"))
+
+
+def test_written_out_fmax_and_fmin_keep_c99_semantics(tmp_path, monkeypatch):
+    """The compiled fmax/fmin (inline_min_max) against numpy's, which follow C99: a NaN argument
+    gives the other one, and only two NaNs give NaN."""
+    monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path))
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    (f,) = compile_functions([ca.Function("cg_minmax", [x, y], [ca.vertcat(ca.fmax(x, y), ca.fmin(x, y))],
+                                          ["x", "y"], ["m"])], "cg_minmax")
+    nan, inf = float("nan"), float("inf")
+    for a, b in [(1.0, 2.0), (2.0, 1.0), (-3.0, -3.0), (nan, 1.0), (1.0, nan), (nan, nan), (-inf, 0.5), (inf, nan)]:
+        (got,) = f.evaluate(a, b)
+        np.testing.assert_array_equal(got, [np.fmax(a, b), np.fmin(a, b)], err_msg=f"{a}, {b}")

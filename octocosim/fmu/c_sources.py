@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from ..native.compiled_function import inline_min_max
 from ..physics.ode_model import OdeModel
 
 __all__ = ["FmuVariable", "GeneratedCode", "SOLVER_DEFAULTS", "generate_code", "model_identifier"]
@@ -287,7 +288,7 @@ def generate_code(model: OdeModel, fmi_version: int, kind: str) -> GeneratedCode
     cg.add(jac)
     nominal = _nominal(model)
     cg.add(nominal)
-    functions_c = cg.dump()
+    functions_c = inline_min_max(cg.dump())
 
     names = [""] * vr_end
     for v in table:

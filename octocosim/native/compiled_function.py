@@ -27,7 +27,7 @@ import numpy as np
 from .build_cache import cached_build, content_hash
 from .compiler import compile_shared_library, find_c_compiler
 
-__all__ = ["CompiledFunction", "compile_functions", "generate_c"]
+__all__ = ["CompiledFunction", "compile_functions", "generate_c", "inline_min_max"]
 
 _LIBS: dict[str, ctypes.CDLL] = {}  # keep loaded libraries alive for the session
 
@@ -54,7 +54,7 @@ def generate_c(functions: Sequence[ca.Function], name: str) -> str:
                                           "casadi_int": "long long", "verbose": False})
     for f in functions:
         gen.add(f)
-    source = gen.dump()
+    source = inline_min_max(gen.dump())
     # One-argument entry points: Python passes a single prebuilt pointer block per call,
     # which costs far less in ctypes than passing five arguments.
     source += "\ntypedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w; } octo_mem;\n"
@@ -62,6 +62,33 @@ def generate_c(functions: Sequence[ca.Function], name: str) -> str:
         source += (f"CASADI_SYMBOL_EXPORT int octo_call_{f.name()}(const octo_mem* m) "
                    f"{{ return {f.name()}(m->arg, m->res, m->iw, m->w, 0); }}\n")
     return source
+
+
+def inline_min_max(source: str) -> str:
+    """CasADi-generated C with ``casadi_fmax``/``casadi_fmin`` written out instead of calling libm.
+
+    Without ``-ffinite-math-only`` a compiler may not turn ``fmax`` into an instruction, so
+    every one is a call through the PLT, and the registers around it are spilled: in the
+    object's contact model that was a third of the time of a right-hand side.  The
+    replacements keep C99's semantics (a NaN argument yields the other argument), and the
+    results are bit for bit the same.
+
+    Parameters
+    ----------
+    source : str
+        What :meth:`casadi.CodeGenerator.dump` returned.
+
+    Examples
+    --------
+    >>> x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    >>> g = ca.CodeGenerator("demo.c", {"with_header": False})
+    >>> g.add(ca.Function("f", [x, y], [ca.fmax(x, y) + ca.fmin(x, y)]))
+    >>> c = inline_min_max(g.dump())
+    >>> "return fmax(" in c, "(x > y || y != y) ? x : y" in c
+    (False, True)
+    """
+    return (source.replace("  return fmax(x, y);", "  return (x > y || y != y) ? x : y;")
+            .replace("  return fmin(x, y);", "  return (x < y || y != y) ? x : y;"))
 
 
 def _dense(f: ca.Function) -> ca.Function:
