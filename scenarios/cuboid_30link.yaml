@@ -61,7 +61,8 @@
 # detected (gaps under 0.5 mm), stand 1-3 mm off it at the end, and that face alone then
 # over-covers about 3 % of the area.  Only the end configurations choose the hull's origin.
 #
-# Status (FMI 2 co-simulation, 1068 s simulated in 300-350 s): area error after attempts 1-6
+# Status (FMI 2 co-simulation, 1068 s simulated after a 600 s free-motion calibration, in
+# about 145 s on this 2-core machine): area error after attempts 1-6
 # 9.9, 8.3, 6.3, 6.4, 1.9, 1.8 % (paper: 19.9 % after position 1, 9 % at the third attempt,
 # 4 % at the end), object displaced at most 0.8 mm and turned by 0.027 rad; 177 contacts
 # detected, 176 of them true.  What is left is about even between over- and under-coverage
