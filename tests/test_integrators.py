@@ -22,7 +22,7 @@ from octocosim.physics.ode_model import OdeModel, Variable
 from octocosim.run.scenario_run import ScenarioRun
 from octocosim.run.scene import Scene
 
-from reference import SCENARIOS
+from reference import MODELS, SCENARIOS
 
 TIGHT = {"solver.method": 0.0, "solver.rtol": 1e-10, "solver.atol": 1e-13}
 
@@ -242,11 +242,12 @@ def test_the_object_reports_the_nominals_its_integrators_use():
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Model
 
-    from octocosim.files.object_file import ObjectSpec
+    from octocosim.files.object_file import load_object
     from octocosim.physics.object_model import object_model
 
-    spec = ObjectSpec.from_dict({"name": "sq", "mass": 0.2, "shape": {"kind": "square", "side": 0.1}})
-    path = build_fmu(object_model(spec, 2), 2, "me")
+    spec = load_object(MODELS / "square_200g.yaml")  # side 0.1 m; the FMU tests' object, so a cached build
+    assert spec.mass == 0.2
+    path = build_fmu(object_model(spec, 4), 2, "me")
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.modelExchange.modelIdentifier)
