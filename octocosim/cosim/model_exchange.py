@@ -207,7 +207,7 @@ class _NativeStep:
                          ("get_derivatives", p * 2)] + [(k, ll) for k in ("na", "no", "n_ao", "n_oa")]
                         + [(k, p) for k in ("a_out", "o_in", "o_out", "a_in", "x")] + [("xb", p * 2), ("db", p * 2)]
                         + [(k, p) for k in ("k", "xi", "x_new", "ev", "sq")]
-                        + [(k, d) for k in ("t", "h", "dt", "rtol", "atol")] + [("n_rhs", ll), ("err", _Error)]
+                        + [(k, d) for k in ("t", "h", "dt", "rtol")] + [("n_rhs", ll), ("err", _Error)]
                         + [("ns", ll)] + [(k, p) for k in ("stiff", "jac", "lu", "piv", "gs")]
                         + [(k, ll) for k in ("n_steps", "n_rejected", "jac_every", "jac_age")]
                         + [("atol_vec", p)])
@@ -237,8 +237,8 @@ class _NativeStep:
             deriv = "fmi2GetDerivatives" if inst.fmi == 2 else "fmi3GetContinuousStateDerivatives"
             s.get_derivatives[w] = ctypes.cast(getattr(dll, deriv), p).value
             s.xb[w], s.db[w] = xb.ctypes.data, db.ctypes.data
-        s.h, s.rtol, s.atol = sim.h, sim.rtol, sim.atol
-        s.atol_vec = sim._atol.ctypes.data  # updated in place by _read_nominals
+        s.h, s.rtol = sim.h, sim.rtol
+        s.atol_vec = sim._atol.ctypes.data  # atol times the nominals, updated in place by _read_nominals
         self._fmu_face = fmu_face
 
     def step(self) -> None:

@@ -265,8 +265,7 @@ def _nominal(nx: int, items, pidx) -> ca.Function:
     A turn by ``e / r_g`` rad (``r_g = sqrt(inertia / mass)``, the radius of gyration) moves the
     object's mass as far, in the mean, as a shift by ``e`` m; so the embedded integrators allow
     the heading and omega the same error, in those terms, as x, y, vx and vy.  With a nominal of
-    1 the rate of turn alone, held to 1e-8 rad/s, rejected a fifth of the object's steps during
-    cuboid_30link.
+    1, omega's bound alone set the object's step in the 30-link runs (the README gives the counts).
     """
     p = ca.SX.sym("p", len(items))
     r_g = ca.sqrt(p[pidx["inertia"]] / p[pidx["mass"]])

@@ -38,7 +38,7 @@ typedef struct {
     double *xb[2], *db[2]; /* each FMU's state and derivative buffers */
     double *k;           /* 7 x (na + no) stage derivatives */
     double *xi, *x_new, *ev, *sq; /* work */
-    double t, h, dt, rtol, atol;
+    double t, h, dt, rtol;
     long long n_rhs;
     seg_error err;
     /* Rosenbrock-W (me_rw_step): the stiff states' indices in x, and work */
