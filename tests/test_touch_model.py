@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon, box
 
@@ -86,25 +86,17 @@ def test_the_model_never_overlaps_the_swept_free_space(seed, n_contacts, n_free,
     assert m.polygon.intersection(ev.free_space()).area <= 1e-10
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 10 ** 6), n_contacts=st.integers(3, 25), n_free=st.integers(0, 12),
-       noise=st.sampled_from([0.0, 5e-4, 2e-3]))
-def test_every_kept_contact_lies_on_the_model_boundary_within_its_uncertainty(seed, n_contacts, n_free, noise):
+def _noisy_contacts_lie_on_the_boundary(seed, n_contacts, noise):
     """Contacts moved off the boundary by up to their declared uncertainty still lie on the model's boundary.
 
     A contact whose half-plane another contact's noise cuts into may be off it by the
-    consistency slack (``tolerance``) plus the two uncertainties: the bound asserted.
-
-    Not on slivers narrower than twice that slack: there contacts on opposite faces, each
-    moved by its noise past the other's half-plane, are all kept as consistent, and the
-    half-planes leave no model between them (found by hypothesis in a fresh environment: seed
-    160, a 5 mm wide sliver, noise 2 mm, contacts up to 24 mm off the collapsed model).  That
-    is a limitation of :func:`touch_model` on inconsistent evidence, recorded in the notes.
+    consistency slack (``tolerance``) plus the two uncertainties: the bound asserted.  Slivers
+    and sharp tips included: there contacts on opposite faces, each moved by its noise past the
+    other's half-plane, or a tip contact given its neighbour face's normal, once left no model
+    between them (hypothesis, seed 160: a 5 mm sliver, noise 2 mm, contacts up to 24 mm off).
     """
     obj = _convex(seed)
     u = max(noise, 1e-4)
-    rect = np.asarray(obj.minimum_rotated_rectangle.exterior.coords)
-    assume(min(np.hypot(*(rect[1] - rect[0])), np.hypot(*(rect[2] - rect[1]))) > 2 * (2e-3 + 2 * u))
     rng = np.random.default_rng(seed + 7)
     ev = Evidence(margin=0.0)
     ring = obj.exterior
@@ -115,8 +107,24 @@ def test_every_kept_contact_lies_on_the_model_boundary_within_its_uncertainty(se
         ev.add_contact(p_noisy, link=2, t=0.0, uncertainty=u, normal=_outward_normal(obj, p))
     m = touch_model(ev, extent=0.02, tolerance=2e-3)
     assert len(m.contacts) >= 1
+    assert not m.polygon.is_empty
     d = shapely.distance(m.polygon.boundary, shapely.points(m.contacts))
     assert np.all(d <= m.uncertainty + 2e-3 + 2 * u + 1e-9)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10 ** 6), n_contacts=st.integers(3, 25), noise=st.sampled_from([0.0, 5e-4, 2e-3]))
+def test_every_kept_contact_lies_on_the_model_boundary_within_its_uncertainty(seed, n_contacts, noise):
+    _noisy_contacts_lie_on_the_boundary(seed, n_contacts, noise)
+
+
+@pytest.mark.parametrize("seed, n_contacts, noise", [
+    (160, 25, 2e-3),   # a 4 mm sliver: opposite faces' noisy half-planes cross; the model was 0.2 cm2, contacts 21 mm off
+    (60, 8, 0.0),      # exact contacts, one at a sharp tip with the opposite face's normal: the model was empty
+    (148, 3, 0.0),     # the same at another tip
+])
+def test_slivers_and_sharp_tips_keep_a_model_through_their_contacts(seed, n_contacts, noise):
+    _noisy_contacts_lie_on_the_boundary(seed, n_contacts, noise)
 
 
 def test_exact_contacts_on_every_face_recover_a_polygon_and_the_drops_say_why():

@@ -33,7 +33,10 @@ its uncertainty (the arm was there without touching: a false or
 mislocalised contact), and, with the convex prior, the contacts whose
 half-plane cuts off other contacts by more than ``tolerance`` plus both
 uncertainties (the one in most such conflicts is dropped first, the least
-certain of those tied, until none is left).  ``convex=False`` keeps only the first and third facts:
+certain of those tied, until none is left).  Where the half-planes kept
+still leave a contact farther from the model than that slack (they can, together,
+where no two conflict: on a sliver, or at a sharp tip), the contacts' hull is
+added back: the first fact holds, and the half-planes give way.  ``convex=False`` keeps only the first and third facts:
 ``M = conv(p_c) ⊕ extent \\ F``, which free space can carve concave.
 """
 
@@ -296,12 +299,19 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
         hull = shapely.convex_hull(shapely.union_all(shapely.buffer(shapely.points(Ps), Us)))
     far = max(4.0 * extent, 0.05) if plausible is None else float(plausible)
     pts = shapely.points(Ps)
+    slack = tolerance + Us + float(np.max(Uk)) + 1e-9
 
     def bounded(reach):
         region = hull.buffer(reach, quad_segs=8) if reach > 0 else hull
         if convex:
             ok = np.all(np.isfinite(Nk), 1)
-            region = clip_convex(region, Pk[ok], Nk[ok])
+            clipped = clip_convex(region, Pk[ok], Nk[ok])
+            # The half-planes give way to the contacts' hull where together they leave a kept
+            # contact farther off than the consistency test allows any single one to (a
+            # sliver's crossing half-planes, or a tip contact given its neighbour face's normal,
+            # left nothing at all).
+            off = shapely.distance(clipped, pts) if not clipped.is_empty else np.full(len(Ps), np.inf)
+            region = shapely.union(clipped, hull) if np.any(off > slack) else clipped
         out = region if free.is_empty else region.difference(free)
         # keep the pieces that hold a contact: a connected object lies in them
         parts = [g for g in getattr(out, "geoms", [out]) if g.geom_type == "Polygon" and g.area > 1e-12]
