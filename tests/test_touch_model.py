@@ -84,6 +84,7 @@ def test_the_model_never_overlaps_the_swept_free_space(seed, n_contacts, n_free,
     ev = _evidence(obj, seed, n_contacts, n_free)
     m = touch_model(ev, extent=0.03, convex=convex)
     assert m.polygon.intersection(ev.free_space()).area <= 1e-10
+    assert m.lower.intersection(ev.free_space()).area <= 1e-10     # nor does its lower bound
 
 
 def _noisy_contacts_lie_on_the_boundary(seed, n_contacts, noise):

@@ -40,7 +40,9 @@ class AttemptRecorder:
         After each attempt: ``polygon``, ``area_error_initial``, ``area_error_final``, or ``error``;
         with the inverse convex hull ``origin`` and ``a_exp``; with the evidence model
         (``hull.method: evidence``) the ``contacts`` kept and ``dropped``, and the inverse
-        convex hull's errors beside (``area_error_ich_initial``, ``area_error_ich_final``).
+        convex hull's errors beside (``area_error_ich_initial``, ``area_error_ich_final``), and
+        those of the kept contacts' hull clear of the free space, the model's lower bound
+        (``area_error_lower_initial``, ``area_error_lower_final``).
     touch_models : list of octocosim.grasp.touch_model.TouchModel
         With ``hull.method: evidence``: the model after each attempt.
     base : tuple
@@ -117,6 +119,10 @@ class AttemptRecorder:
                 return
             self.touch_models.append(model)
             entry.update(polygon=model.polygon, contacts=len(model.contacts), dropped=len(model.dropped))
+            if model.lower.geom_type == "Polygon" and model.lower.area > 0:
+                # the kept contacts' hull clear of the free space: what the contacts show is object
+                entry.update(lower=model.lower, area_error_lower_initial=area_error(model.lower, self.true_initial),
+                             area_error_lower_final=area_error(model.lower, final))
             if ich is not None:
                 # the paper's model of the same run, the baseline the evidence model is compared with
                 entry.update(area_error_ich_initial=area_error(ich.polygon, self.true_initial),
