@@ -92,12 +92,12 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
         planned = by[(obj, "evidence+planned")]["area_error"]["median"]
         assert planned < by[(obj, "ich+fixed")]["area_error"]["median"]
         assert planned < by[(obj, "evidence+fixed")]["area_error"]["median"]
-        # the same runs scored by the model's lower bound, the kept contacts' hull: reported, not ranked
+        # the same runs scored by the model held to the kept contacts' hull: reported, not ranked
         # (neither bound is the better estimate on every run: the README's table)
-        for method in ("contacts+planned", "contacts+fixed"):
+        for method in ("tight+planned", "tight+fixed"):
             assert by[(obj, method)]["area_error"]["n"] == 1
             assert 0.0 < by[(obj, method)]["area_error"]["median"] < 200.0
-    # each run's directory holds the lower bound beside the model: scored as the summary says,
+    # each run's directory holds the tight model beside the model: scored as the summary says,
     # and clear of the free space that the run's evidence.geojson records
     import json
 
@@ -110,9 +110,9 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
     for row in rows:
         d = tmp_path / "runs" / row["run"]
         res = load_results(d)
-        assert res.lower_bounds[-1][0] == res.reconstructions[-1][0]
-        last = res.lower_bounds[-1][1]
-        assert area_error(last, res.truth) == pytest.approx(row["summary"]["area_error_lower_after_attempt"][-1])
+        assert res.tight_models[-1][0] == res.reconstructions[-1][0]
+        last = res.tight_models[-1][1]
+        assert area_error(last, res.truth) == pytest.approx(row["summary"]["area_error_tight_after_attempt"][-1])
         free = shapely.union_all([shape(f["geometry"]) for f in json.loads((d / "evidence.geojson").read_text())["features"]
                                   if f["properties"]["kind"] == "free space"])
         assert last.intersection(free).area <= 1e-9 * last.area

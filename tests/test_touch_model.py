@@ -84,7 +84,9 @@ def test_the_model_never_overlaps_the_swept_free_space(seed, n_contacts, n_free,
     ev = _evidence(obj, seed, n_contacts, n_free)
     m = touch_model(ev, extent=0.03, convex=convex)
     assert m.polygon.intersection(ev.free_space()).area <= 1e-10
-    assert m.lower.intersection(ev.free_space()).area <= 1e-10     # nor does its lower bound
+    assert m.lower.intersection(ev.free_space()).area <= 1e-10     # nor do its lower bound
+    assert m.tight.intersection(ev.free_space()).area <= 1e-10     # and its tight form,
+    assert m.tight.difference(m.polygon).area <= 1e-10             # which lies inside the model
 
 
 def _noisy_contacts_lie_on_the_boundary(seed, n_contacts, noise):
@@ -174,3 +176,19 @@ def test_no_contacts_no_model(convex):
     ev.add_configuration([[0, 0], [0.1, 0]], 0.01, 0.0)
     m = touch_model(ev, convex=convex)
     assert m.polygon.is_empty and len(m.boundary) == 0
+
+
+def test_the_tight_model_stops_at_the_contacts_hull_where_the_model_reaches_beyond():
+    """A square touched on three faces: the model reaches `extent` past the untouched top, the tight one not."""
+    ev = Evidence(margin=0.0)
+    pts = [((-0.02, -0.05), (0, -1)), ((0.02, -0.05), (0, -1)), ((0.05, -0.03), (1, 0)), ((0.05, 0.03), (1, 0)),
+           ((-0.05, -0.03), (-1, 0)), ((-0.05, 0.03), (-1, 0))]
+    for p, n in pts:
+        ev.add_contact(p, link=2, t=0.0, uncertainty=1e-4, normal=n)
+    m = touch_model(ev, extent=0.02)
+    hull = shapely.convex_hull(shapely.multipoints([p for p, _ in pts]))
+    assert m.tight.symmetric_difference(hull).area <= 1e-9
+    # the model fills the cut bottom corners (the faces' half-planes bound them) and reaches the
+    # extent, 0.02 m, above the top contacts at y = 0.03: the whole 0.1 m square
+    assert m.polygon.area == pytest.approx(0.01, rel=1e-6)
+    assert m.tight.area == pytest.approx(0.1 * 0.08 - 2 * 0.5 * 0.03 * 0.02, rel=1e-9)

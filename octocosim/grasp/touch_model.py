@@ -79,6 +79,9 @@ class TouchModel:
     upper : shapely geometry
         Where the object may still be: as the model, but reaching ``plausible`` beyond the
         contacts' hull instead of ``extent`` (for keeping the arm clear of it).
+    tight : shapely geometry
+        As the model, but reaching nothing beyond the contacts' hull (``extent`` 0): the
+        contacts' hull cut by the half-planes, clear of the free space.
     """
 
     polygon: object
@@ -92,6 +95,7 @@ class TouchModel:
     boundary: np.ndarray
     boundary_gap: np.ndarray
     upper: object = None
+    tight: object = None
 
     @property
     def area(self) -> float:
@@ -321,7 +325,8 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
     model = bounded(extent)
     lower = hull if free.is_empty else hull.difference(free)
     boundary, gap = _boundary_gap(model, Ps, spacing)
-    return TouchModel(model, Pk, Nk, Uk, A[keep], dropped, lower, free, boundary, gap, bounded(far))
+    return TouchModel(model, Pk, Nk, Uk, A[keep], dropped, lower, free, boundary, gap, bounded(far),
+                      model if extent <= 0 else bounded(0.0))
 
 
 def _boundary_gap(model, contacts, spacing):

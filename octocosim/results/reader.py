@@ -29,9 +29,9 @@ class Results:
         n+1 chain points: base, joints, tip) of each recorded attempt.
     reconstructions : list of (int, shapely Polygon)
         The reconstruction after each attempt (1-based attempt number).
-    lower_bounds : list of (int, shapely Polygon)
-        With the evidence model: its lower bound after each attempt (the kept contacts' hull
-        clear of the swept free space).
+    tight_models : list of (int, shapely Polygon)
+        With the evidence model: the model held to the kept contacts' hull after each attempt
+        (``hull.extent`` 0, from the same evidence).
     truth : shapely Polygon or None
         The true object at its initial pose.
     object_initial_pose, object_final_pose : tuple of 3 floats
@@ -43,7 +43,7 @@ class Results:
 
     attempts: list = field(default_factory=list)
     reconstructions: list = field(default_factory=list)
-    lower_bounds: list = field(default_factory=list)
+    tight_models: list = field(default_factory=list)
     truth: Optional[object] = None
     object_initial_pose: tuple = (0.0, 0.0, 0.0)
     object_final_pose: tuple = (0.0, 0.0, 0.0)
@@ -130,8 +130,8 @@ def load_results(directory) -> Results:
             props = feat.get("properties") or {}
             if "after_attempt" in props:
                 r.reconstructions.append((int(props["after_attempt"]), shape(feat["geometry"])))
-            elif "lower_bound_after_attempt" in props:
-                r.lower_bounds.append((int(props["lower_bound_after_attempt"]), shape(feat["geometry"])))
+            elif "tight_after_attempt" in props:
+                r.tight_models.append((int(props["tight_after_attempt"]), shape(feat["geometry"])))
             else:
                 r.truth = shape(feat["geometry"])
     if (d / "trajectory.csv").exists():

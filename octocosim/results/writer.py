@@ -121,9 +121,9 @@ def _write_files(result, out: Path, judged: list, written: list) -> list[str]:
         feats = [{"type": "Feature", "properties": {"after_attempt": r["after_attempt"],
                                                     "area_error_initial": r["area_error_initial"]},
                   "geometry": mapping(r["polygon"])} for r in result.models]
-        feats += [{"type": "Feature", "properties": {"lower_bound_after_attempt": r["after_attempt"],
-                                                     "area_error_initial": r["area_error_lower_initial"]},
-                   "geometry": mapping(r["lower"])} for r in result.models if "lower" in r]
+        feats += [{"type": "Feature", "properties": {"tight_after_attempt": r["after_attempt"],
+                                                     "area_error_initial": r["area_error_tight_initial"]},
+                   "geometry": mapping(r["tight"])} for r in result.models if "tight" in r]
         feats.append({"type": "Feature", "properties": {"name": "true object, initial pose"},
                       "geometry": mapping(result.true_initial)})
         write_json_atomic(path, {"type": "FeatureCollection", "features": feats})
@@ -277,10 +277,10 @@ def summary_of(result, scores: dict, false_kept: int | None = None) -> dict:
         "planner": sc.sequence.planner,
         "area_error_ich_after_attempt": ([r.get("area_error_ich_initial") for r in recs]
                                          if sc.hull.method == "evidence" else None),
-        "area_error_lower_after_attempt": ([r.get("area_error_lower_initial") for r in recs]
+        "area_error_tight_after_attempt": ([r.get("area_error_tight_initial") for r in recs]
                                            if sc.hull.method == "evidence" else None),
-        "iou_lower": (intersection_over_union(recs[-1]["lower"], result.true_initial)
-                      if recs and "lower" in recs[-1] and result.true_initial is not None else None),
+        "iou_tight": (intersection_over_union(recs[-1]["tight"], result.true_initial)
+                      if recs and "tight" in recs[-1] and result.true_initial is not None else None),
         "evidence": _evidence_summary(result, false_kept),
         "motion": getattr(result, "motion", None) or None,
         "plans": result.plans,

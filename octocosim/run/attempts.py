@@ -41,8 +41,8 @@ class AttemptRecorder:
         with the inverse convex hull ``origin`` and ``a_exp``; with the evidence model
         (``hull.method: evidence``) the ``contacts`` kept and ``dropped``, and the inverse
         convex hull's errors beside (``area_error_ich_initial``, ``area_error_ich_final``), and
-        those of the kept contacts' hull clear of the free space, the model's lower bound
-        (``area_error_lower_initial``, ``area_error_lower_final``).
+        those of the model held to the kept contacts' hull (:attr:`TouchModel.tight`:
+        ``area_error_tight_initial``, ``area_error_tight_final``).
     touch_models : list of octocosim.grasp.touch_model.TouchModel
         With ``hull.method: evidence``: the model after each attempt.
     base : tuple
@@ -119,10 +119,11 @@ class AttemptRecorder:
                 return
             self.touch_models.append(model)
             entry.update(polygon=model.polygon, contacts=len(model.contacts), dropped=len(model.dropped))
-            if model.lower.geom_type == "Polygon" and model.lower.area > 0:
-                # the kept contacts' hull clear of the free space: what the contacts show is object
-                entry.update(lower=model.lower, area_error_lower_initial=area_error(model.lower, self.true_initial),
-                             area_error_lower_final=area_error(model.lower, final))
+            tight = model.tight
+            if tight is not None and tight.geom_type == "Polygon" and tight.area > 0:
+                # the model reaching nothing beyond the contacts' hull, scored beside it
+                entry.update(tight=tight, area_error_tight_initial=area_error(tight, self.true_initial),
+                             area_error_tight_final=area_error(tight, final))
             if ich is not None:
                 # the paper's model of the same run, the baseline the evidence model is compared with
                 entry.update(area_error_ich_initial=area_error(ich.polygon, self.true_initial),

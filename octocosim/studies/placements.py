@@ -14,10 +14,10 @@ study:
   attempts, -pi/4 apart, 0.7 rad), scored twice from the same run: by the
   evidence model (``evidence+fixed``) and by the paper's inverse convex
   hull (``ich+fixed``);
-* either schedule's runs are also scored by the evidence model's lower bound,
-  the kept contacts' hull clear of the free space (``contacts+planned``,
-  ``contacts+fixed``): the model reaches past it by ``hull.extent`` where
-  nothing bounds the object, the lower bound not at all;
+* either schedule's runs are also scored by the evidence model held to the
+  kept contacts' hull (``tight+planned``, ``tight+fixed``): the model
+  reaches ``hull.extent`` past the hull where nothing bounds the object, the
+  tight model not at all;
 * ``planned`` -- the evidence model with planned base positions on a budget
   of 4 positions x 2 attempts (4 links) or 3 x 2 (30 links).
 
@@ -227,8 +227,8 @@ def placement_table(rows: list[dict]) -> list[dict]:
     """Median, 90th percentile and worst per arm, object and method.
 
     Methods: ``evidence+planned`` and ``evidence+fixed`` (the evidence model),
-    ``contacts+planned`` and ``contacts+fixed`` (the same runs scored by the model's lower
-    bound, the kept contacts' hull clear of the free space) and ``ich+fixed`` (the paper's
+    ``tight+planned`` and ``tight+fixed`` (the same runs scored by the model held to the
+    kept contacts' hull, :attr:`~octocosim.grasp.touch_model.TouchModel.tight`) and ``ich+fixed`` (the paper's
     inverse convex hull on the fixed schedule's runs).
     Each row: ``arm``, ``object``, ``method``, ``area_error`` and ``iou`` (stats; IoU's
     "worst" is its smallest), ``displacement_mm`` (stats of each run's largest),
@@ -244,16 +244,16 @@ def placement_table(rows: list[dict]) -> list[dict]:
     table = []
     keys = sorted({(r["arm"], r["object"]) for r in rows}, key=lambda k: (k[0], list(OBJECTS).index(k[1])))
     for arm, obj in keys:
-        for method, schedule in (("evidence+planned", "planned"), ("contacts+planned", "planned"),
-                                 ("evidence+fixed", "fixed"), ("contacts+fixed", "fixed"), ("ich+fixed", "fixed")):
+        for method, schedule in (("evidence+planned", "planned"), ("tight+planned", "planned"),
+                                 ("evidence+fixed", "fixed"), ("tight+fixed", "fixed"), ("ich+fixed", "fixed")):
             sel = [r for r in rows if (r["arm"], r["object"], r["schedule"]) == (arm, obj, schedule)]
             s = [r["summary"] for r in sel]
             if method == "ich+fixed":
                 err = [(x.get("area_error_ich_after_attempt") or [None])[-1] for x in s]
                 iou = [None for _ in s]
-            elif method.startswith("contacts+"):
-                err = [(x.get("area_error_lower_after_attempt") or [None])[-1] for x in s]
-                iou = [x.get("iou_lower") for x in s]
+            elif method.startswith("tight+"):
+                err = [(x.get("area_error_tight_after_attempt") or [None])[-1] for x in s]
+                iou = [x.get("iou_tight") for x in s]
             else:
                 err = [x.get("area_error") for x in s]
                 iou = [x.get("iou") for x in s]
