@@ -407,10 +407,59 @@ def test_interrupted_build_leaves_nothing(tmp_path, monkeypatch):
     monkeypatch.setattr(fbuild, "compile_shared_library", interrupted)
     with pytest.raises(KeyboardInterrupt):
         build_fmu(_unique_toy("interrupted"), 3, "me", tmp_path / "out")
-    leftovers = [p for p in (tmp_path / "cache").rglob("*")] if (tmp_path / "cache").exists() else []
-    assert [p for p in leftovers if p.is_file()] == []
+    from octocosim.native.build_cache import verify_entry
+
+    # no FMU entry, and nothing half-written: what the cache holds is complete (the model's functions
+    # object, compiled before the interrupted link, is a product of its own)
+    cache = tmp_path / "cache"
+    entries = [e for kind in cache.iterdir() for e in kind.iterdir()] if cache.exists() else []
+    assert not (cache / "fmu").exists() or not list((cache / "fmu").iterdir())
+    assert all(e.parent.name == "fmu_functions" and verify_entry(e) is None for e in entries), entries
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
     monkeypatch.undo()
     monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path / "cache"))
     path = build_fmu(_unique_toy("interrupted"), 3, "me", tmp_path / "out")  # and a retry succeeds
     assert path.name == "interrupted_fmi3_me.fmu"
+
+
+def test_a_models_fmus_share_one_compiled_functions_object(tmp_path, monkeypatch):
+    """FMI 2.0 and 3.0, ME and CS, and other start values: four FMUs and more, one compile of the functions."""
+    import dataclasses
+
+    monkeypatch.setenv("OCTOCOSIM_CACHE", str(tmp_path / "cache"))
+    m = _unique_toy("shared")
+    for version in (2, 3):
+        for kind in ("me", "cs"):
+            build_fmu(m, version, kind)
+    m2 = _unique_toy("shared")
+    m2.parameters[0] = dataclasses.replace(m2.parameters[0], start=3.7)   # another geometry, say
+    fmu = build_fmu(m2, 2, "cs")
+    assert len(list((tmp_path / "cache" / "fmu").iterdir())) == 5
+    assert len(list((tmp_path / "cache" / "fmu_functions").iterdir())) == 1
+    # and the new start value is the FMU's own, with the functions it shares
+    from fmpy import simulate_fmu
+
+    r = simulate_fmu(str(fmu), stop_time=0.5, output=["q[1]"])
+    r0 = simulate_fmu(str(build_fmu(m, 2, "cs")), stop_time=0.5, output=["q[1]"])
+    assert abs(r["q[1]"][-1] - r0["q[1]"][-1]) > 1e-3
+    g = next(v for v in __import__("fmpy").read_model_description(str(fmu)).modelVariables if v.name == "g")
+    assert float(g.start) == 3.7
+
+
+def test_an_fmu_binary_exports_only_the_fmi_functions(tmp_path, fmus):
+    """The model's CasADi functions and helpers stay inside the binary: two FMUs in one process cannot interpose."""
+    import shutil
+    import subprocess
+    import zipfile
+
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not installed")
+    for (key, version, kind), fmu in fmus.items():
+        with zipfile.ZipFile(fmu) as z:
+            name = next(n for n in z.namelist() if n.startswith("binaries/") and n.endswith(".so"))
+            z.extract(name, tmp_path / key / str(version) / kind)
+        out = subprocess.run([nm, "-D", "--defined-only", str(tmp_path / key / str(version) / kind / name)],
+                             capture_output=True, text=True, check=True).stdout
+        names = [line.split()[-1] for line in out.splitlines() if line.split()[1:2] in (["T"], ["D"], ["B"], ["R"])]
+        assert names and all(n.startswith(f"fmi{version}") for n in names), (key, version, kind, names)

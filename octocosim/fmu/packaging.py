@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ..files.atomic import new_file_beside
 from ..native.build_cache import cached_build, content_hash
-from ..native.compiler import compile_shared_library, find_c_compiler
+from ..native.compiler import compile_object, compile_shared_library, find_c_compiler
 from ..physics.ode_model import OdeModel
 from .c_sources import generate_code, model_identifier
 from .model_description import build_description_xml, model_description_xml
@@ -169,11 +169,12 @@ def build_fmu(model: OdeModel, fmi_version: int, kind: str, out_dir: str | os.Pa
         (doc / "index.html").write_text(_documentation(model, fmi_version, kind))
         bin_dir = stage / "binaries" / platform_dir(fmi_version)
         bin_dir.mkdir(parents=True)
-        compile_shared_library([src_dir / wrapper_name], bin_dir / (ident + _shared_ext()),
-                               include_dirs=[src_dir], opt=_CFLAGS)
+        compile_shared_library([src_dir / wrapper_name, functions_o], bin_dir / (ident + _shared_ext()),
+                               include_dirs=[src_dir], defines=["OCS_FUNCTIONS_LINKED"], opt=_CFLAGS)
         _zip_dir(stage, tmp / f"{ident}.fmu")
         shutil.rmtree(stage)
 
+    functions_o = _functions_object(code.functions_c)
     fmu = cached_build("fmu", key, build) / f"{ident}.fmu"
     if out_dir is None:
         return fmu
@@ -188,6 +189,30 @@ def build_fmu(model: OdeModel, fmi_version: int, kind: str, out_dir: str | os.Pa
         Path(tmp_name).unlink(missing_ok=True)
         raise
     return out / fmu.name
+
+
+#: The model functions' object: every symbol hidden inside the binary it is linked into (the single
+#: translation unit makes them static for the same reason: two FMUs in one process must not interpose).
+_FUNCTION_FLAGS = ("-fvisibility=hidden",)
+
+
+def _functions_object(functions_c: str) -> Path:
+    """``ocs_functions.c`` compiled once into an object file, shared by every FMU built from it.
+
+    A model's FMUs (FMI 2.0 and 3.0, model exchange and co-simulation, and every set of start
+    values: each object geometry is its own build) differ only in the wrapper's translation
+    unit; the CasADi functions, most of the compiling, are the same.
+    """
+    key = content_hash("ocs_functions", functions_c, _compiler_id(), _CFLAGS, " ".join(_FUNCTION_FLAGS))
+
+    def build(tmp: Path) -> None:
+        src = tmp / "ocs_functions.c"
+        src.write_text(functions_c)
+        compile_object(src, tmp / "ocs_functions.o", defines=["CASADI_SYMBOL_EXPORT="], opt=_CFLAGS,
+                       extra_flags=_FUNCTION_FLAGS)
+        src.unlink()
+
+    return cached_build("fmu_functions", key, build) / "ocs_functions.o"
 
 
 def _documentation(model: OdeModel, fmi_version: int, kind: str) -> str:

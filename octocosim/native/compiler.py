@@ -17,7 +17,7 @@ from typing import Iterable
 
 from ..errors import CompilerError
 
-__all__ = ["find_c_compiler", "compile_shared_library"]
+__all__ = ["find_c_compiler", "compile_shared_library", "compile_object"]
 
 
 @lru_cache(maxsize=None)
@@ -77,4 +77,34 @@ def compile_shared_library(sources: list[Path], output: Path, include_dirs: Iter
     if proc.returncode != 0:
         head = "\n".join(proc.stderr.strip().splitlines()[:15])
         raise CompilerError(f"compiling {', '.join(s.name for s in sources)} failed:\n{head}")
+    return output
+
+
+def compile_object(source: Path, output: Path, include_dirs: Iterable[Path] = (), defines: Iterable[str] = (),
+                   opt: str = "-O2", extra_flags: Iterable[str] = ()) -> Path:
+    """Compile one C `source` into the position-independent object file `output` (to link later).
+
+    Parameters
+    ----------
+    source : Path
+        The C file.
+    output : Path
+        The object file to write.
+    include_dirs, defines, opt, extra_flags
+        As for :func:`compile_shared_library`.
+
+    Raises
+    ------
+    CompilerError
+        If no compiler is found or compilation fails (with the compiler's first error lines).
+    """
+    cc = find_c_compiler()
+    cmd = [cc, opt, *extra_flags, "-fPIC", "-c", "-o", str(output)]
+    cmd += [f"-I{d}" for d in include_dirs]
+    cmd += [f"-D{d}" for d in defines]
+    cmd += [str(source)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        head = "\n".join(proc.stderr.strip().splitlines()[:15])
+        raise CompilerError(f"compiling {source.name} failed:\n{head}")
     return output

@@ -2,10 +2,13 @@
  *
  * One translation unit: configuration, CasADi code and the core are
  * included here, so building needs only this file and the FMI headers in
- * the same directory. */
+ * the same directory.  (octocosim's own binaries define OCS_FUNCTIONS_LINKED
+ * and link ocs_functions.c compiled once per model instead: see ocs_core.h.) */
 #include "ocs_config.h"
+#ifndef OCS_FUNCTIONS_LINKED
 #define CASADI_SYMBOL_EXPORT static
 #include "ocs_functions.c"
+#endif
 #include "ocs_core.h"
 #include "fmi2Functions.h"
 

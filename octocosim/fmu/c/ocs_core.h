@@ -6,7 +6,10 @@
  * (sizes, value references and start values written by octocosim), the
  * CasADi-generated ocs_functions.c (with every symbol made static, so two
  * FMUs loaded into one process cannot interpose each other's functions) and
- * this file.
+ * this file.  With OCS_FUNCTIONS_LINKED defined, ocs_functions.c is not
+ * included but linked, compiled on its own with hidden visibility (the same
+ * protection): octocosim compiles a model's functions once for all its FMUs,
+ * which differ only in FMI version, interface and start values.
  *
  * Value reference layout (see ocs_config.h):
  *   0                  time (independent)
@@ -26,6 +29,22 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#ifdef OCS_FUNCTIONS_LINKED
+#define casadi_real double
+#define casadi_int long long int
+#if defined(__GNUC__)
+#define OCS_FUNCTION(f) __attribute__((visibility("hidden"))) \
+    int f(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem);
+#else
+#define OCS_FUNCTION(f) int f(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem);
+#endif
+OCS_FUNCTION(ocs_rhs)
+OCS_FUNCTION(ocs_out)
+OCS_FUNCTION(ocs_jac)
+OCS_FUNCTION(ocs_nominal)
+#undef OCS_FUNCTION
+#endif
 
 #define OCS_OK 0
 #define OCS_WARNING 1
