@@ -1,7 +1,8 @@
 """Benchmark: FMU build time (cold and cached) and the cost of one co-simulation step from Python.
 
 Build: the arm and the object FMI 2.0 co-simulation FMUs for 4 and 30 links,
-first into an empty cache, then again (a cache hit).  Step: one 1 ms
+first into an empty cache, then again (a cache hit), then the same model's FMI
+3.0 model-exchange FMU (a new FMU that reuses the compiled model functions).  Step: one 1 ms
 communication step of the 4-link arm and object FMUs through fmpy's
 high-level ``setReal``/``doStep``/``getReal``, through
 :class:`octocosim.fmu.FmuStepper` (raw exported functions, preallocated
@@ -38,7 +39,10 @@ def _models(n: int):
 def _build_times(sizes, skip_cold_object_above: int | None) -> None:
     from ..fmu.packaging import build_fmu
 
-    print(f"{'model':<16} {'C bytes':>9} {'first s':>8} {'cached s':>9} {'ratio':>7}")
+    # "next variant": the same model's FMI 3.0 model-exchange FMU right after, which links the
+    # functions object the first build compiled (only the wrapper is compiled again)
+    print(f"{'model':<16} {'C bytes':>9} {'first s':>8} {'cached s':>9} {'ratio':>7} {'next variant s':>15} "
+          f"{'ratio':>6}")
     old = os.environ.get("OCTOCOSIM_CACHE")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["OCTOCOSIM_CACHE"] = tmp
@@ -58,8 +62,11 @@ def _build_times(sizes, skip_cold_object_above: int | None) -> None:
                     t0 = time.perf_counter()
                     build_fmu(model, 2, "cs")
                     cached = time.perf_counter() - t0
-                    print(f"{model.name:<16} {size:>9} {first:>8.2f} {cached:>9.3f} {first / cached:>6.0f}x",
-                          flush=True)
+                    t0 = time.perf_counter()
+                    build_fmu(model, 3, "me")
+                    variant = time.perf_counter() - t0
+                    print(f"{model.name:<16} {size:>9} {first:>8.2f} {cached:>9.3f} {first / cached:>6.0f}x "
+                          f"{variant:>15.2f} {variant / first:>5.2f}x", flush=True)
         finally:
             if old is None:
                 os.environ.pop("OCTOCOSIM_CACHE", None)
