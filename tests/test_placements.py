@@ -120,3 +120,27 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
             assert by[(obj, method)]["not_completed"] == 0
             assert by[(obj, method)]["false_contacts_kept"] == 0
             assert by[(obj, method)]["displacement_mm"]["worst"] < 16.0
+
+
+def _row(schedule, errors, tight, ich, k):
+    return {"arm": 4, "object": "square", "placement": k, "schedule": schedule, "object_pose": [0.2, 0.1, 0.0],
+            "run": f"r{k}", "status": "completed",
+            "summary": {"status": "completed", "area_error": errors[-1], "iou": 0.9, "object_displacement_max_m": 0.002,
+                        "area_error_after_attempt": errors, "area_error_tight_after_attempt": tight,
+                        "area_error_ich_after_attempt": ich, "detection": {"precision": 1.0, "recall": 1.0}}}
+
+
+@pytest.mark.parametrize("method, runs, largest", [
+    ("evidence+planned", 1, 1.5),     # 50 40 41.5 30 rises by 1.5; 9 8 8.5 by 0.5
+    ("tight+planned", 2, 20.0),       # 60 62 rises by 2; 30 10 30 by 20
+    ("evidence+fixed", 0, -2.0),      # only falls
+    ("ich+fixed", 1, 100.0),          # 80 70 170: the paper's hull diverging
+])
+def test_the_table_counts_the_runs_whose_error_rose_more_than_a_point(method, runs, largest):
+    rows = [_row("planned", [50.0, 40.0, 41.5, 30.0], [60.0, 62.0], None, 0),
+            _row("planned", [9.0, 8.0, 8.5], [30.0, 10.0, 30.0], None, 1),
+            _row("fixed", [30.0, 28.0, 26.0], [20.0, 10.0], [80.0, 70.0, 170.0], 2)]
+    by = {t["method"]: t for t in placement_table(rows)}
+    assert by[method]["rises"]["runs"] == runs
+    assert by[method]["rises"]["largest"] == pytest.approx(largest)
+    assert "rose >1 pt" in format_placement_table(list(by.values()))

@@ -223,6 +223,29 @@ def _stats(values) -> dict:
             "worst": float(np.max(v))}
 
 
+#: Per method, the summary's list of area errors after each attempt.
+_SERIES = {"evidence": "area_error_after_attempt", "tight": "area_error_tight_after_attempt",
+           "ich": "area_error_ich_after_attempt"}
+
+
+def _rises(series, allowed: float = 1.0) -> dict:
+    """How many of the runs' error series rose by more than `allowed` points from one attempt to the next, and the largest rise.
+
+    Examples
+    --------
+    >>> _rises([[50.0, 40.0, 41.5, 30.0], [9.0, 8.0, 8.5], None])
+    {'runs': 1, 'of': 2, 'largest': 1.5}
+    """
+    rises = []
+    for s in series:
+        v = np.array([np.nan if x is None else x for x in (s or [])], float)
+        if len(v) >= 2 and np.isfinite(v).sum() >= 2:
+            v = v[np.isfinite(v)]
+            rises.append(float(np.max(np.diff(v))))
+    return {"runs": sum(1 for r in rises if r > allowed), "of": len(rises),
+            "largest": max(rises) if rises else None}
+
+
 def placement_table(rows: list[dict]) -> list[dict]:
     """Median, 90th percentile and worst per arm, object and method.
 
@@ -231,7 +254,9 @@ def placement_table(rows: list[dict]) -> list[dict]:
     kept contacts' hull, :attr:`~octocosim.grasp.touch_model.TouchModel.tight`) and ``ich+fixed`` (the paper's
     inverse convex hull on the fixed schedule's runs).
     Each row: ``arm``, ``object``, ``method``, ``area_error`` and ``iou`` (stats; IoU's
-    "worst" is its smallest), ``displacement_mm`` (stats of each run's largest),
+    "worst" is its smallest), ``rises`` (how many runs' error rose by more than a point from
+    one attempt to the next, of how many, and the largest rise: the goal's "never more than 1
+    point"), ``displacement_mm`` (stats of each run's largest),
     ``precision`` and ``recall`` (medians), ``runs`` and ``not_completed``.
 
     Parameters
@@ -263,6 +288,7 @@ def placement_table(rows: list[dict]) -> list[dict]:
             table.append({"arm": arm, "object": obj, "method": method, "runs": len(sel),
                           "not_completed": sum(1 for x in s if x.get("status") != "completed"),
                           "area_error": _stats(err), "iou": iou_s,
+                          "rises": _rises([x.get(_SERIES[method.split("+")[0]]) for x in s]),
                           "displacement_mm": _stats([1000 * x["object_displacement_max_m"] for x in s
                                                      if x.get("object_displacement_max_m") is not None]),
                           "precision": _stats([d.get("precision") for d in det])["median"],
@@ -289,13 +315,14 @@ def format_placement_table(table: list[dict]) -> str:
         return "-" if v is None else fmt.format(v)
 
     head = (f"{'arm':>4} {'object':<9} {'method':<17} {'runs':>4} {'area error % med/p90/worst':>27} "
-            f"{'IoU med/worst':>14} {'disp mm med/worst':>18} {'prec':>5} {'rec':>5}")
+            f"{'IoU med/worst':>14} {'rose >1 pt: runs/max':>21} {'disp mm med/worst':>18} {'prec':>5} {'rec':>5}")
     lines = [head, "-" * len(head)]
     for r in table:
-        a, i, d = r["area_error"], r["iou"], r["displacement_mm"]
+        a, i, d, u = r["area_error"], r["iou"], r["displacement_mm"], r["rises"]
         lines.append(f"{r['arm']:>4} {r['object']:<9} {r['method']:<17} {r['runs']:>4} "
                      f"{f(a['median']):>9}/{f(a['p90']):>7}/{f(a['worst']):>8} "
                      f"{f(i['median'], '{:.3f}'):>7}/{f(i['worst'], '{:.3f}'):>6} "
+                     f"{u['runs']:>11}/{f(u['largest']):>9} "
                      f"{f(d['median']):>9}/{f(d['worst']):>8} {f(r['precision'], '{:.2f}'):>5} "
                      f"{f(r['recall'], '{:.2f}'):>5}")
     return "\n".join(lines)
