@@ -97,6 +97,9 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
         for method in ("tight+planned", "tight+fixed"):
             assert by[(obj, method)]["area_error"]["n"] == 1
             assert 0.0 < by[(obj, method)]["area_error"]["median"] < 200.0
+    from octocosim.results.placement_figures import plot_placements
+
+    assert plot_placements(rows, tmp_path / "placements.png").read_bytes()[:4] == b"\x89PNG"
     # each run's directory holds the tight model beside the model: scored as the summary says,
     # and clear of the free space that the run's evidence.geojson records
     import json

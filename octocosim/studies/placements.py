@@ -330,7 +330,7 @@ def format_placement_table(table: list[dict]) -> str:
 
 def placements_cli(arms=(4, 30), objects=tuple(OBJECTS), count: int = 8, seed: int = 2026, out_dir=None,
                    workers: int = 2) -> int:
-    """Run the study and print its table; writes ``placements.json`` beside the runs.
+    """Run the study and print its table; writes ``placements.json`` and ``placements.png`` beside the runs.
 
     Parameters
     ----------
@@ -358,5 +358,8 @@ def placements_cli(arms=(4, 30), objects=tuple(OBJECTS), count: int = 8, seed: i
     write_json_atomic(out / "placements.json", {"seed": seed, "count": count, "table": table,
                                                 "runs": [{k: v for k, v in r.items() if k != "summary"}
                                                          for r in rows]})
+    from ..results.placement_figures import plot_placements
+
+    plot_placements(rows, out / "placements.png")
     print(format_placement_table(table))
     return 0 if all(t["not_completed"] == 0 for t in table) else 1
