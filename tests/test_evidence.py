@@ -10,6 +10,7 @@ from synthetic_evidence import SHAPES, make_evidence
 from octocosim.grasp.evidence import Evidence
 from octocosim.grasp.localisation import localise_contact
 from octocosim.physics.arm import load_arm
+from reference import STALE_TORQUE_CONTACTS
 
 
 @pytest.fixture(scope="module")
@@ -172,3 +173,21 @@ def test_localised_contacts_feed_the_evidence(arms):
                        configuration=arm.link_points(q))
     assert np.hypot(*(c.point - p)) <= c.uncertainty
     np.testing.assert_allclose(c.normal, [0, -1], atol=1e-9)  # the object's outward normal points at the arm
+
+
+
+@pytest.mark.parametrize("case", STALE_TORQUE_CONTACTS, ids=lambda c: c["run"])
+def test_joints_from_the_sweeping_one_on_place_a_contact_the_whole_arm_misplaces(arms, case):
+    """Recorded on the FMUs: fitted to every joint, the contact lands on the link before the true one,
+    4-7 cm away; fitted from the sweeping joint on (`first_joint`), within 5 mm of the truth."""
+    arm = arms[30]
+    q, tau, truth = np.array(case["q"]), np.array(case["tau_ext"]), np.array(case["true_point"])
+    whole = localise_contact(arm, q, tau, noise=1e-4, sweep=(case["joint"], 1.0))
+    swept = localise_contact(arm, q, tau, noise=1e-4, sweep=(case["joint"], 1.0), first_joint=case["joint"])
+    assert whole.link != case["true_link"] and np.hypot(*(whole.point - truth)) > 0.04
+    assert swept.link == case["true_link"] and np.hypot(*(swept.point - truth)) < 5e-3
+    assert swept.first_joint >= case["joint"]
+    # nothing over the noise from the last joint on: nothing to place on the links it moves
+    quiet = tau.copy()
+    quiet[-1] = 0.0
+    assert localise_contact(arm, q, quiet, noise=1e-4, sweep=(30, 1.0), first_joint=30) is None

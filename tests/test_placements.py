@@ -119,6 +119,19 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
         free = shapely.union_all([shape(f["geometry"]) for f in json.loads((d / "evidence.geojson").read_text())["features"]
                                   if f["properties"]["kind"] == "free space"])
         assert last.intersection(free).area <= 1e-9 * last.area
+        # every localisation made while the object touched the arm is scored against the nearest
+        # true contact, those put on a link that did not touch among them
+        contacts = [f["properties"] for f in json.loads((d / "evidence.geojson").read_text())["features"]
+                    if f["properties"]["kind"] == "contact" and f["properties"]["true_links"]]
+        for c in contacts:
+            assert c["nearest_true_contact_m"] is not None
+            if c["link"] in c["true_links"]:
+                assert c["nearest_true_contact_m"] <= c["localisation_error_m"] + 1e-12
+            else:
+                assert c["localisation_error_m"] is None
+        ev = row["summary"]["evidence"]
+        assert ev["nearest_true_contact_m"]["checked"] == len(contacts)
+        assert ev["wrong_link"] == sum(c["link"] not in c["true_links"] for c in contacts)
         for method in ("evidence+fixed", "evidence+planned"):
             assert by[(obj, method)]["not_completed"] == 0
             assert by[(obj, method)]["false_contacts_kept"] == 0

@@ -178,19 +178,21 @@ class _Surface:
         return out
 
 
-def _fit_link(pts, lengths, radii, k, tau, sigma, friction, friction_sd, s_prior, sweep, last, allowed=None):
+def _fit_link(pts, lengths, radii, k, tau, sigma, friction, friction_sd, s_prior, sweep, last, allowed=None,
+              lowest: int = 0):
     """The best contact on link k (1-based): a :class:`Localisation`, or None."""
     L, r = float(lengths[k - 1]), float(radii[k - 1])
     e = (pts[k] - pts[k - 1]) / L
     nrm = np.array([-e[1], e[0]])
-    if k < 2:
+    if k - lowest < 2:
         # One equation m = tau_1: the force is not observable, so s is the
         # prior and the force follows from a normal force at it.
         s = float(np.clip(L / 2 if s_prior is None else s_prior, 0, L))
-        fn = tau[0] / s if s > 0 else 0.0
+        fn = tau[k - 1] / s if s > 0 else 0.0
         side = 1.0 if fn < 0 else -1.0  # a force along -n pushes on the left side
-        return Localisation(k, s, pts[0] + s * e + side * r * nrm, fn * nrm,
-                            float(np.sum(tau[1:] ** 2)) / sigma ** 2, float(L / np.sqrt(12.0)), False, side)
+        return Localisation(k, s, pts[k - 1] + s * e + side * r * nrm, fn * nrm,
+                            float(np.sum(tau[k:] ** 2)) / sigma ** 2, float(L / np.sqrt(12.0)), False, side,
+                            first_joint=k)
     step = min(L, 2 * r) / 40.0
     coarse = _Surface(pts, k, L, r, last, step, sweep, allowed)
     if not len(coarse.p):
@@ -203,11 +205,11 @@ def _fit_link(pts, lengths, radii, k, tau, sigma, friction, friction_sd, s_prior
     # The window of joints fitted: the last ones before the contact first, then more while
     # each added joint fits the same single contact (a joint nearer the base may also feel
     # other contacts, which a longer window would wrongly average in).
-    j0 = max(k - 3, 0)
+    j0 = max(k - 3, lowest)
     chi2 = fit(coarse, j0)[0]
     best = float(np.min(chi2))
-    while j0 > 0 and np.isfinite(best):
-        trial = max(j0 - max(1, (k - j0) // 2), 0)
+    while j0 > lowest and np.isfinite(best):
+        trial = max(j0 - max(1, (k - j0) // 2), lowest)
         c2 = fit(coarse, trial)[0]
         if float(np.min(c2)) > best + 9.0 * (j0 - trial):
             break
@@ -233,7 +235,8 @@ def _fit_link(pts, lengths, radii, k, tau, sigma, friction, friction_sd, s_prior
 
 def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float = 1e-3, friction: float = 0.3,
                      s_prior: float | None = None, sweep: tuple[int, float] | None = None,
-                     friction_sd: float | None = None, allowed=None) -> Localisation | None:
+                     friction_sd: float | None = None, allowed=None,
+                     first_joint: int | None = None) -> Localisation | None:
     """Which link carries a single contact, where along it, and its force.
 
     See the module docstring for the formulation.  Measured on exact
@@ -273,6 +276,10 @@ def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float
     allowed : callable, optional
         ``allowed(points) -> bool array``: where on the links' surfaces a contact may be (e.g. not
         inside free space the arm swept before).
+    first_joint : int, optional
+        Fit no joint before this one (1-based), nor count its torques: joints nearer the base also
+        feel the contacts earlier sweeps made (and the observer's estimate there lags their
+        release).  Default: every joint may be fitted.
 
     Returns
     -------
@@ -297,6 +304,7 @@ def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float
     n = arm.n
     if tau.shape != (n,) or q.shape != (n,):
         raise GeometryError(f"q, tau_ext: expected {n} values each, got {q.shape} and {tau.shape}")
+    lowest = 0 if first_joint is None else int(np.clip(int(first_joint) - 1, 0, n - 1))
     pts = np.asarray(arm.link_points(q), dtype=float)
     lengths = arm.spec.link_array("length")
     radii = arm.spec.link_array("radius")
@@ -305,15 +313,16 @@ def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float
             raise GeometryError(f"link_hint: got {link_hint!r}: must be in 1..{n}")
         candidates = [int(link_hint)]
     else:
-        if not np.any(np.abs(tau) > 4.0 * noise):
+        if not np.any(np.abs(tau[lowest:]) > 4.0 * noise):
             return None
         # Every link from the last joint that surely felt the force (10
         # sigma: no noise spike) on is a candidate; a lone 4-sigma spike
         # beyond the contact must not decide it.
         sure = np.flatnonzero(np.abs(tau) > 10.0 * noise)
-        candidates = list(range(int(sure[-1]) + 1 if len(sure) else 1, n + 1))
+        sure = sure[sure >= lowest]
+        candidates = list(range(int(sure[-1]) + 1 if len(sure) else lowest + 1, n + 1))
     best = _best_link(pts, lengths, radii, candidates, tau, float(noise), friction, friction_sd, s_prior, sweep, n,
-                      allowed)
+                      allowed, lowest)
     if best is not None and best.determined:
         # Torques from impacts fit a single steady contact less well than the sensors' noise
         # says (the point and friction change during the impact): scale the noise so that
@@ -321,16 +330,17 @@ def localise_contact(arm, q, tau_ext, link_hint: int | None = None, noise: float
         dof = max(n - best.first_joint + 1 - 2, 1)
         if best.residual > dof:
             best = _best_link(pts, lengths, radii, candidates, tau, float(noise) * np.sqrt(best.residual / dof),
-                              friction, friction_sd, s_prior, sweep, n, allowed) or best
+                              friction, friction_sd, s_prior, sweep, n, allowed, lowest) or best
     return best
 
 
-def _best_link(pts, lengths, radii, candidates, tau, noise, friction, friction_sd, s_prior, sweep, n, allowed):
+def _best_link(pts, lengths, radii, candidates, tau, noise, friction, friction_sd, s_prior, sweep, n, allowed,
+               lowest=0):
     fsd = 0.5 * friction if friction_sd is None else friction_sd
     fits = []
     for k in candidates:
         fit = _fit_link(pts, lengths, radii, k, tau, noise, float(friction), float(fsd), s_prior, sweep, k == n,
-                        allowed)
+                        allowed, lowest)
         if fit is not None:
             fits.append(fit)
     if not fits:

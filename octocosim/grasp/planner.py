@@ -21,6 +21,17 @@ current model instead:
    samples its predicted configurations at contact come within
    ``touch_distance`` of.  The best candidate is the plan.
 
+**Looking into concavities** (``known`` set, the concave model).  A link
+that bridged a notch lies on the model's boundary there, so a candidate whose
+links would lie on the bridge again seems to touch it; and a straight chain
+swept about a joint outside the object first meets the object's convex hull,
+so only the last links, swept about a joint past a notch's lip, can reach into
+it.  With ``known`` each stop predicts only what the detector records, one
+contact, where the moving links first meet the model; a boundary sample weighs
+its gap less ``known`` (zero within ``known`` of a contact); and the arm is
+also laid with the model near its tip (``probe_along``), so that the last
+links end on the least evidenced boundary, a bridged notch's mouth among it.
+
 Collision tests use a signed distance field of the model on a grid
 (``resolution``), sampled along each link's axis at half the capsule radius
 or finer, so a whole sweep is a few vectorised look-ups.
@@ -277,9 +288,21 @@ def _candidate_bases(model, reach: float, radius: float, clearance: float, headi
             yield (float(b[0]), float(b[1]), float(phi))
 
 
+def _first_contact(arm: KinematicArm, field: DistanceField, base, q: np.ndarray, joint: int) -> tuple:
+    """Where the links a stopped joint moves come nearest the shape: their axis point and its radius."""
+    plan = _sample_plan(arm.lengths, arm.radii, joint)
+    pts, rad = _samples(arm.chains(base, q[None, :]), plan, arm.radii)
+    i = int(np.argmin(field(pts[0]) - rad))
+    return pts[0, i], float(rad[i])
+
+
+PROBE_ALONG = (0.7, 0.76, 0.82, 0.88, 0.94)
+
+
 def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, clearance: float,
                    headings: int = 16, along=(0.4, 0.6), touch_distance: float = 3e-3, gap_cap: float = 0.05,
-                   resolution: float | None = None) -> PlanCandidate | None:
+                   resolution: float | None = None, known: float | None = None,
+                   probe_along=PROBE_ALONG) -> PlanCandidate | None:
     """The base pose whose predicted attempts touch the least evidenced boundary (module docstring).
 
     Parameters
@@ -305,6 +328,11 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
         Largest weight of a boundary sample, m.
     resolution : float, optional
         Distance-field spacing, m (default a fifth of the smallest capsule radius).
+    known : float, optional
+        Look into concavities (module docstring): boundary within this distance of a kept
+        contact counts as known, m; each stop predicts one contact.  Default: off.
+    probe_along : sequence of float
+        With `known`: further positions of the model's middle along the arm, near its tip.
 
     Returns
     -------
@@ -317,6 +345,9 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
     r_max, r_min = float(np.max(arm.radii)), float(np.min(arm.radii))
     field = DistanceField(model, margin=2 * r_max + 0.01, resolution=resolution or r_min / 5)
     weight = np.minimum(touch.boundary_gap, gap_cap)
+    if known is not None:
+        weight = np.maximum(weight - known, 0.0)
+        along = tuple(along) + tuple(probe_along)
     best = None
     keep_clear = touch.upper if touch.upper is not None and not touch.upper.is_empty else model
     for base in _candidate_bases(keep_clear, arm.reach, r_max, clearance, headings, along):
@@ -332,6 +363,10 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
             for j, qs in stops:
                 if k == 0 and j == 0:
                     base_contact = float(qs[0])
+                if known is not None:
+                    p, r = _first_contact(arm, field, base, qs, j)
+                    touched |= np.hypot(*(touch.boundary - p).T) <= r + touch_distance
+                    continue
                 chain = arm.chains(base, qs[None, :])[0]
                 d = np.min(_segment_distance(touch.boundary, chain) - arm.radii[None, :], axis=1)
                 touched |= d <= touch_distance

@@ -182,9 +182,18 @@ def _write_evidence(path: Path, result) -> None:
                                                              "s_std", "kept", "chi2") if k in e},
                      "reason": e.get("reason", ""), "true_links": e["true_links"],
                      "localisation_error_m": (float(np.hypot(*(np.subtract(e["point"], e["true_point"]))))
-                                              if "true_point" in e else None)}
+                                              if "true_point" in e else None),
+                     "nearest_true_contact_m": _nearest_true(e)}
             feats.append({"type": "Feature", "properties": props, "geometry": mapping(Point(e["point"]))})
     write_json_atomic(path, _nan_to_none({"type": "FeatureCollection", "features": feats}))
+
+
+def _nearest_true(entry) -> float | None:
+    """Distance from a localised contact to the nearest point where the object truly touched the arm."""
+    pts = np.asarray(entry.get("true_points") or [], float).reshape(-1, 2)
+    if "point" not in entry or not len(pts):
+        return None
+    return float(np.min(np.hypot(*(pts - np.asarray(entry["point"], float)).T)))
 
 
 def _false_kept(result, verdicts) -> int | None:
@@ -202,6 +211,8 @@ def _evidence_summary(result, false_kept) -> dict | None:
         return None
     log = rec.log
     errs = [float(np.hypot(*np.subtract(e["point"], e["true_point"]))) for e in log if "true_point" in e]
+    located = [e for e in log if "point" in e and e.get("true_links")]
+    nearest = [_nearest_true(e) for e in located]
     models = getattr(result, "touch_models", None) or []
     last = models[-1] if models else None
     return {"detections": len(log), "localised": sum(1 for e in log if "point" in e),
@@ -210,6 +221,13 @@ def _evidence_summary(result, false_kept) -> dict | None:
             "false_contacts_kept": false_kept,
             "localisation_error_m": {"checked": len(errs), "median": float(np.median(errs)) if errs else None,
                                      "max": float(np.max(errs)) if errs else None},
+            # every localisation made while the object touched the arm, against the nearest true
+            # contact: the one above counts only those put on a link that touched
+            "wrong_link": sum(1 for e in located if e["link"] not in e["true_links"]),
+            "nearest_true_contact_m": {"checked": len(nearest),
+                                       "median": float(np.median(nearest)) if nearest else None,
+                                       "p90": float(np.percentile(nearest, 90)) if nearest else None,
+                                       "max": float(np.max(nearest)) if nearest else None},
             "free_space_area_m2": float(rec.evidence.free_space().area)}
 
 

@@ -90,8 +90,9 @@ class EvidenceRecorder:
     log : list of dict
         One per detection: ``t``, ``position``, ``attempt`` (1-based), ``joint``, ``kept`` and,
         when localised, ``link``, ``s``, ``s_std``, ``point``, ``force``, ``chi2``; the truth
-        beside: ``true_links`` (links in contact) and ``true_point`` (the object's force
-        application point on the localised link, if it touched).
+        beside: ``true_links`` (links in contact), ``true_points`` (the object's force application
+        point on each of them) and ``true_point`` (the one on the localised link, if it touched);
+        and what a localisation is made from: ``q``, ``base`` and ``tau_ext``.
     """
 
     acts_on_events_only = True
@@ -218,10 +219,12 @@ class EvidenceRecorder:
         chain = chain_points(q, self.lengths, base)
         allowed = self._outside_free_space(a, base)
         self.evidence.add_configuration(chain, self.radius, d.t, attempt=a, force=True)
-        entry = {"t": d.t, "position": d.position + 1, "attempt": d.attempt + 1, "joint": d.joint, "kept": False}
+        entry = {"t": d.t, "position": d.position + 1, "attempt": d.attempt + 1, "joint": d.joint, "kept": False,
+                 "q": q.tolist(), "base": list(base)}
         y = p.object_outputs
         touching = np.flatnonzero(y[scene.object_layout.in_contact] > 0.5) + 1
         entry["true_links"] = touching.tolist()
+        entry["true_points"] = scene.object_layout.points_of(y)[touching - 1].tolist()
         tau = getattr(loop.signal, "external_torque", lambda: None)()
         if tau is None:
             entry["reason"] = "no external torque estimate"
@@ -232,8 +235,8 @@ class EvidenceRecorder:
             entry["reason"] = "torques too weak to localise"
             self.log.append(entry)
             return
-        loc = localise_contact(scene.arm, q, np.asarray(tau, float), noise=self.noise, sweep=(d.joint, 1.0),
-                               allowed=allowed)
+        tau = np.asarray(tau, float)
+        loc = localise_contact(scene.arm, q, tau, noise=self.noise, sweep=(d.joint, 1.0), allowed=allowed)
         if loc is None:
             entry["reason"] = "no torque over the noise"
             self.log.append(entry)
