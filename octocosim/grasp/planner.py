@@ -28,9 +28,12 @@ swept about a joint outside the object first meets the object's convex hull,
 so only the last links, swept about a joint past a notch's lip, can reach into
 it.  With ``known`` each stop predicts only what the detector records, one
 contact, where the moving links first meet the model; a boundary sample weighs
-its gap less ``known`` (zero within ``known`` of a contact); and the arm is
-also laid with the model near its tip (``probe_along``), so that the last
-links end on the least evidenced boundary, a bridged notch's mouth among it.
+its gap less ``known`` (zero within ``known`` of a contact, and not capped); a
+candidate scores the largest weight one of its predicted contacts reaches (the
+others only break ties); and the arm is also laid with the model near its tip (``probe_along``),
+so that the last links can end on the least evidenced boundary, a bridged
+notch's mouth among it: where the model is wrong there, they sweep on into the
+notch.
 
 Collision tests use a signed distance field of the model on a grid
 (``resolution``), sampled along each link's axis at half the capsule radius
@@ -346,13 +349,14 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
     field = DistanceField(model, margin=2 * r_max + 0.01, resolution=resolution or r_min / 5)
     weight = np.minimum(touch.boundary_gap, gap_cap)
     if known is not None:
-        weight = np.maximum(weight - known, 0.0)
+        # uncapped: the single least evidenced place is the target
+        weight = np.maximum(touch.boundary_gap - known, 0.0)
         along = tuple(along) + tuple(probe_along)
     best = None
     keep_clear = touch.upper if touch.upper is not None and not touch.upper.is_empty else model
     for base in _candidate_bases(keep_clear, arm.reach, r_max, clearance, headings, along):
         touched = np.zeros(len(touch.boundary), bool)
-        base_contact, n_stops = None, 0
+        base_contact, n_stops, single = None, 0, 0.0
         for k in range(attempts):
             limit = None
             if k > 0:
@@ -365,12 +369,17 @@ def plan_base_pose(touch, arm: KinematicArm, attempts: int, back_amount: float, 
                     base_contact = float(qs[0])
                 if known is not None:
                     p, r = _first_contact(arm, field, base, qs, j)
-                    touched |= np.hypot(*(touch.boundary - p).T) <= r + touch_distance
+                    near = np.hypot(*(touch.boundary - p).T) <= r + touch_distance
+                    touched |= near
+                    single = max(single, float(np.max(weight[near], initial=0.0)))
                     continue
                 chain = arm.chains(base, qs[None, :])[0]
                 d = np.min(_segment_distance(touch.boundary, chain) - arm.radii[None, :], axis=1)
                 touched |= d <= touch_distance
         score = float(np.sum(weight[touched]))
+        if known is not None:
+            # the least evidenced place one predicted contact reaches, the rest breaking ties
+            score = single + 1e-3 * score
         if best is None or score > best.score:
             best = PlanCandidate(base, score, touched, n_stops)
     return best if best is not None and best.score > 0 else None

@@ -124,7 +124,9 @@ def planned_base_pose(scene, touch):
 
     cfg = scene.scenario.sequence
     arm = KinematicArm(arm_parameter(scene.arm, "length"), arm_parameter(scene.arm, "radius"), scene.sweep_limits())
-    best = plan_base_pose(touch, arm, cfg.attempts_per_position, cfg.back_amount, cfg.base_clearance)
+    # a concave model is explored into its least evidenced parts, notches among them
+    known = None if scene.scenario.hull.convex else float(np.max(arm.radii))
+    best = plan_base_pose(touch, arm, cfg.attempts_per_position, cfg.back_amount, cfg.base_clearance, known=known)
     if best is None:
         return None
     plan = best.base
