@@ -170,6 +170,28 @@ def test_uncertain_contacts_give_only_their_half_plane_and_upper_reaches_further
     assert touch_model(ev, extent=0.01, point_uncertainty=0.01).area < sure_only.area
 
 
+def test_uncertain_contacts_that_agree_are_points_of_the_model():
+    """A square's top-right corner touched three times, each localisation 8 mm uncertain along its
+    link (two links meet there): one alone gives only its half-plane; three within the point
+    uncertainty of each other place the corner, and the model reaches it."""
+    obj = shapely.box(0.0, 0.0, 0.1, 0.1)
+    ev = Evidence(margin=0.0)
+    for p, n in [((0.05, 0.0), (0, -1)), ((0.0, 0.05), (-1, 0)), ((0.0, 0.0), (-1, -1)), ((0.1, 0.0), (1, -1)),
+                 ((0.0, 0.1), (-1, 1))]:
+        ev.add_contact(p, link=2, t=0.0, uncertainty=1e-4, normal=n)
+    corner = [(0.1, 0.1), (0.0985, 0.1), (0.1, 0.0988)]
+    ev.add_contact(corner[0], link=5, t=1.0, uncertainty=0.008, normal=(1, 1))
+    alone = touch_model(ev, extent=0.005, point_uncertainty=0.005, corroborate=2)
+    for p in corner[1:]:
+        ev.add_contact(p, link=5, t=1.0, uncertainty=0.008, normal=(1, 1))
+    agreed = touch_model(ev, extent=0.005, point_uncertainty=0.005, corroborate=2)
+    unheard = touch_model(ev, extent=0.005, point_uncertainty=0.005)
+    assert alone.polygon.distance(shapely.Point(0.1, 0.1)) > 0.03       # the corner cut off
+    assert unheard.polygon.distance(shapely.Point(0.1, 0.1)) > 0.03
+    assert agreed.polygon.distance(shapely.Point(0.1, 0.1)) < 2e-3   # (cut only by their own tangents)
+    assert area_error(agreed.polygon, obj) < 0.25 * area_error(unheard.polygon, obj)   # 9.4 against 43.4 %
+
+
 @pytest.mark.parametrize("convex", [True, False])
 def test_no_contacts_no_model(convex):
     ev = Evidence()

@@ -219,7 +219,8 @@ def _conflicts(P, N, U, keep, tolerance, point_used):
 
 def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, convex: bool = True,
                 tolerance: float = 2e-3, free_tolerance: float = 1e-3, spacing: float = 2e-3,
-                point_uncertainty: float = np.inf, plausible: float | None = None) -> TouchModel:
+                point_uncertainty: float = np.inf, plausible: float | None = None,
+                corroborate: int | None = None) -> TouchModel:
     """The object's model from the evidence (see the module docstring for the formulation).
 
     Parameters
@@ -248,6 +249,10 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
     plausible : float, optional
         How far beyond the contacts' hull :attr:`TouchModel.upper` reaches, m (default four
         times `extent`, at least 5 cm).
+    corroborate : int, optional
+        A contact less certain than `point_uncertainty` is still a point of the hull when at
+        least this many other kept contacts lie within `point_uncertainty` of it: separate
+        localisations that agree place the boundary there.  Default: never.
 
     Returns
     -------
@@ -295,6 +300,9 @@ def touch_model(evidence, attempts=None, poses=None, extent: float = 0.02, conve
             dropped.append((int(index[i]), "its half-plane cuts off other contacts"))
     Pk, Nk, Uk = P[keep], N[keep], U[keep]
     sure = Uk <= point_uncertainty
+    if corroborate is not None and np.isfinite(point_uncertainty) and len(Pk) > 1:
+        close = np.hypot(Pk[:, None, 0] - Pk[None, :, 0], Pk[:, None, 1] - Pk[None, :, 1]) <= point_uncertainty
+        sure |= close.sum(axis=1) - 1 >= int(corroborate)
     if not sure.any():
         return TouchModel(empty, Pk, Nk, Uk, A[keep], dropped, empty, free, np.zeros((0, 2)), np.zeros(0))
     Ps, Us = Pk[sure], Uk[sure]

@@ -147,9 +147,10 @@ class AttemptRecorder:
         from ..grasp.touch_model import touch_model
 
         hull = self.scene.scenario.hull
-        # a contact known along its link to within half a link radius is a point of the model
+        # a contact known along its link to within half a link radius is a point of the model, and
+        # so is one that two other localisations place within that distance of it
         return touch_model(self.evidence.evidence, extent=self.scene.hull_extent(), convex=hull.convex,
-                           point_uncertainty=0.5 * float(np.max(self.scene.radius)))
+                           point_uncertainty=0.5 * float(np.max(self.scene.radius)), corroborate=2)
 
     def latest_model(self):
         """The newest reconstruction's polygon, or None."""
