@@ -191,3 +191,18 @@ def test_joints_from_the_sweeping_one_on_place_a_contact_the_whole_arm_misplaces
     quiet = tau.copy()
     quiet[-1] = 0.0
     assert localise_contact(arm, q, quiet, noise=1e-4, sweep=(30, 1.0), first_joint=30) is None
+
+
+@pytest.mark.parametrize("n, expected", [(4, "all"), (30, "swept")])
+def test_which_joints_place_a_contact_is_derived_from_the_chain(models_dir, n, expected):
+    """hull.localise_from: auto is `swept` beyond six links, where a wrap holds earlier contacts."""
+    from octocosim.files.scenario import Scenario
+    from octocosim.run.defaults import resolve_defaults
+
+    arm = load_arm(models_dir / f"arm_{n}link.yaml")
+    sc = Scenario(name="derived", arm=str(models_dir / f"arm_{n}link.yaml"),
+                  object=str(models_dir / "square_200g.yaml"), base_pose=[0, 0, 0], object_pose=[0.2, 0.1, 0])
+    resolved, derived = resolve_defaults(sc, arm)
+    assert resolved.hull.localise_from == derived["hull.localise_from"] == expected
+    pinned, derived = resolve_defaults(sc.with_changes(**{"hull.localise_from": "all"}), arm)
+    assert pinned.hull.localise_from == "all" and "hull.localise_from" not in derived

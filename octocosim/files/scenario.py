@@ -264,6 +264,11 @@ class HullConfig(_Strict):
     torque_noise: Union[Annotated[float, Field(gt=0.0, le=100.0)], Literal["auto"]] = Field(
         "auto", description="evidence model: standard deviation of the external joint torque estimate, N.m "
                             "(auto: the momentum observer's free-motion error from the calibration, at least 1e-4)")
+    localise_from: Literal["all", "swept", "auto"] = Field(
+        "auto", description="evidence model: which joints' torques place a contact: 'all', or 'swept': where the "
+                            "joints from the sweeping one on put it on another link they decide, and where they "
+                            "feel nothing it must be on a moving link that predicts as little there (auto: swept "
+                            "beyond 6 links, where held contacts load the joints nearer the base, all up to 6)")
     a_exp: Union[Annotated[float, Field(gt=0.0, le=10.0)], Literal["auto"]] = Field(
         0.05, description="distance inversion exponent")
     points_per_link: PositiveInt = Field(100, le=10000)

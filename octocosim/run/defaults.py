@@ -25,6 +25,8 @@ field                                   derived value
                                         otherwise go on pushing the object)
 ``sequence.unwind``                     ``together`` up to 6 links, ``reverse`` beyond (a wrapped
                                         long arm straightening at once drags the object)
+``hull.localise_from``                  ``all`` up to 6 links, ``swept`` beyond (a wrapped long chain
+                                        holds earlier contacts on the joints nearer the base)
 ``simulation.max_time``                 300 s plus 10 s per joint sweep of the budget
                                         (positions x attempts x n)
 ======================================  ==============================================================
@@ -112,6 +114,8 @@ def resolve_defaults(scenario, arm) -> tuple:
     for name, value in chain_defaults(n).items():
         if getattr(q, name) == "auto":
             out[f"sequence.{name}"] = value
+    if sc.hull.localise_from == "auto":
+        out["hull.localise_from"] = "swept" if long_chain else "all"
     if sim.max_time == "auto":
         out["simulation.max_time"] = 300.0 + 10.0 * q.positions * q.attempts_per_position * n
     if not out:

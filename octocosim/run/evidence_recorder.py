@@ -83,6 +83,10 @@ class EvidenceRecorder:
         A localisation whose residual exceeds this (per joint) is not a contact.
     min_snr : float
         Torques whose largest is under this many times `noise` are too weak to localise.
+    localise_from : {'all', 'swept'}
+        ``hull.localise_from``: with ``swept``, the joints from the sweeping one on also place
+        the contact (where they put it on another link, they decide; where they feel nothing,
+        a contact off the moving links, or predicting more there than the noise, is dropped).
 
     Attributes
     ----------
@@ -98,7 +102,7 @@ class EvidenceRecorder:
     acts_on_events_only = True
 
     def __init__(self, scene, trajectory, noise: float = 1e-4, margin: float = 5e-4, max_chi2: float = 25.0,
-                 min_snr: float = 20.0):
+                 min_snr: float = 20.0, localise_from: str = "all"):
         from ..grasp.evidence import Evidence
         from ..physics.arm import arm_parameter
 
@@ -107,6 +111,7 @@ class EvidenceRecorder:
         self.noise = float(noise)
         self.max_chi2 = float(max_chi2)
         self.min_snr = float(min_snr)
+        self.localise_from = localise_from
         self.lengths = arm_parameter(scene.arm, "length")
         self.radius = arm_parameter(scene.arm, "radius")
         self.evidence = Evidence(margin=margin)
@@ -185,6 +190,14 @@ class EvidenceRecorder:
             return ~shapely.contains_xy(shrunk, w[:, 0], w[:, 1])
         return allowed
 
+    def _predicted(self, q, loc) -> np.ndarray:
+        """The joint torques a localised contact's force would give."""
+        pts = np.asarray(self.scene.arm.link_points(q), float)
+        a = loc.point - pts[:loc.link]
+        out = np.zeros(self.scene.n)
+        out[:loc.link] = a[:, 0] * loc.force[1] - a[:, 1] * loc.force[0]
+        return out
+
     def observe(self, p, loop) -> None:
         """Add the period's detection, if any, and the recorded configurations at each event.
 
@@ -241,6 +254,20 @@ class EvidenceRecorder:
             entry["reason"] = "no torque over the noise"
             self.log.append(entry)
             return
+        # The joints before the sweeping one also feel the contacts earlier sweeps made (the
+        # observer's estimate there lags their release): the new contact is on the links the sweep
+        # moves, so where the joints from the sweeping one on place it on another link than all
+        # the joints do, they are right; and where they feel nothing over the noise, the contact
+        # must be on a moving link and predict as little there.
+        moving = loc if self.localise_from == "all" else localise_contact(
+            scene.arm, q, tau, noise=self.noise, sweep=(d.joint, 1.0), allowed=allowed, first_joint=d.joint)
+        if moving is None:
+            if loc.link < d.joint or np.max(np.abs(self._predicted(q, loc)[d.joint - 1:])) > 4.0 * self.noise:
+                entry["reason"] = "the swept links' joints felt no torque over the noise"
+                self.log.append(entry)
+                return
+        elif moving.link != loc.link:
+            loc = moving
         k, side = loc.link, loc.side
         point = self._to_base(loc.point[None, :], base)[0]
         entry.update(link=k, s=loc.s, s_std=loc.s_std, point=point.tolist(), force=loc.force.tolist(),

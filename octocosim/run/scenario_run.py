@@ -155,7 +155,8 @@ class ScenarioRun:
         sc, scene = self.scenario, self.scene
         truth = GroundTruthRecorder(scene, scene.loaded_torque(ctrl.gains, cal.thresholds))
         trajectory = TrajectoryRecorder(scene, signal.column, sc.simulation.record_every)
-        self._evidence = (EvidenceRecorder(scene, trajectory.table, noise=self._torque_noise(cal))
+        self._evidence = (EvidenceRecorder(scene, trajectory.table, noise=self._torque_noise(cal),
+                                           localise_from=self.scenario.hull.localise_from)
                           if scene.gathers_evidence else None)
         result.evidence = self._evidence
         self._attempts = AttemptRecorder(scene, result.true_initial, self._evidence)
