@@ -13,7 +13,7 @@
 # three base positions pi/4 apart (clockwise) about the object's estimate, two attempts each,
 # back amount 0.7 rad, momentum-observer detection, and the model built from the end
 # configurations and the arm at every detected contact (hull.configurations: contacts).
-# Measured: 43.0, 41.5, 41.2, 41.3, 26.9, 27.1 % (end configurations only: 44.6 ... 28.5 %).
+# Measured: 43.0, 41.4, 41.2, 41.3, 26.9, 27.1 % (end configurations only: 44.6 ... 28.5 %).
 # Geometry (an assumption): the L's 0.1 m bottom edge lies along the ray at 0.35 rad from the
 # base, from 0.60 m to 0.70 m out, 5 mm beyond the links' 0.01 m capsule radius, on the arm's
 # counter-clockwise side; the notch faces away from the base, so the wrapping links meet it.

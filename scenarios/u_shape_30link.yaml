@@ -7,8 +7,9 @@
 # Measured (inverse convex hull, as pinned): 46.5, 44.0, 44.2, 40.6, 39.7, 40.1 %, IoU 0.71, object
 # moved 1.8 mm. The links wrap over the top of the U and bridge the notch at every position, so no
 # contact or free space lies in it; with hull.method: evidence and hull.convex: false the run ends
-# at 46.8 % (contacts localised within 0.5 mm median, 8.8 mm worst). Issue 17's goal (12 %) needs
-# exploration aimed into the notch, which the planner does not do yet.
+# at 40.9 % (46.8 % before contacts were also placed from the swept joints and corroborated). Issue
+# 17's goal (12 %) needs exploration aimed into the notch: the planner aims there for a concave model
+# but, with a mislocalised contact in the notch's mouth, does not reach it (README).
 name: u_shape_30link
 description: Concave U explored by the 30-link arm - a notch wider than a link
 arm: ../models/arm_30link.yaml
