@@ -131,6 +131,7 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
                 assert c["localisation_error_m"] is None
         ev = row["summary"]["evidence"]
         assert ev["nearest_true_contact_m"]["checked"] == len(contacts)
+        assert 0.0 < ev["boundary_touched"] <= 1.0
         assert ev["wrong_link"] == sum(c["link"] not in c["true_links"] for c in contacts)
         for method in ("evidence+fixed", "evidence+planned"):
             assert by[(obj, method)]["not_completed"] == 0

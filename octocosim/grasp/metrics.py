@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import GeometryError
 
 __all__ = ["detection_scores", "area_error", "intersection_over_union", "volume_error", "volume_intersection_over_union",
-           "convex_volume_intersection"]
+           "convex_volume_intersection", "boundary_touched"]
 
 
 def _polygon(shape, what: str):
@@ -103,6 +103,38 @@ def intersection_over_union(generated, actual) -> float:
     act = _polygon(actual, "actual")
     inter = _intersection_area(gen, act)
     return float(inter / (gen.area + act.area - inter))
+
+
+def boundary_touched(shape, points, within: float) -> float:
+    """Fraction of a shape's boundary that lies within `within` of any of `points`.
+
+    Parameters
+    ----------
+    shape : shapely geometry, HullResult (2-D) or (n, 2) vertices
+        The true shape, in the frame of the points.
+    points : array_like, shape (m, 2)
+        Where it was touched (e.g. the object's force application points, in its own frame).
+    within : float
+        How far along the boundary a touch counts, m (> 0).
+
+    Examples
+    --------
+    A 1 m square touched at the middle of each side, each touch counting 0.1 m either way:
+
+    >>> from shapely import box
+    >>> round(boundary_touched(box(0, 0, 1, 1), [[0.5, 0], [1, 0.5], [0.5, 1], [0, 0.5]], 0.1), 6)
+    0.2
+    """
+    import shapely
+
+    if not within > 0:
+        raise GeometryError(f"within: got {within!r}: must be > 0")
+    poly = _polygon(shape, "shape")
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if not len(pts):
+        return 0.0
+    near = shapely.union_all(shapely.buffer(shapely.points(pts), within, quad_segs=16))
+    return float(poly.boundary.intersection(near).length / poly.boundary.length)
 
 
 def _convex(shape, what: str):

@@ -228,7 +228,10 @@ def _evidence_summary(result, false_kept) -> dict | None:
                                        "median": float(np.median(nearest)) if nearest else None,
                                        "p90": float(np.percentile(nearest, 90)) if nearest else None,
                                        "max": float(np.max(nearest)) if nearest else None},
-            "free_space_area_m2": float(rec.evidence.free_space().area)}
+            "free_space_area_m2": float(rec.evidence.free_space().area),
+            # how much of the true outline the detections touched (their contacts within half a
+            # link radius), in the object's own frame
+            "boundary_touched": rec.boundary_touched()}
 
 
 def _displacements(result) -> tuple[float, float]:

@@ -190,6 +190,32 @@ class EvidenceRecorder:
             return ~shapely.contains_xy(shrunk, w[:, 0], w[:, 1])
         return allowed
 
+    def boundary_touched(self, within: float | None = None) -> float | None:
+        """Fraction of the true object's boundary the arm touched at its detections (scoring only).
+
+        Each detection's true contact points are taken into the object's own frame at its pose
+        then, so a pushed object is scored on its own outline.
+
+        Parameters
+        ----------
+        within : float, optional
+            How far along the boundary a contact counts, m (default half the links' largest
+            capsule radius, the model's point uncertainty).
+        """
+        from ..grasp.metrics import boundary_touched
+
+        pts = []
+        for e in self.log:
+            for p in e.get("true_points") or []:
+                x, y, h = e["true_pose"]
+                c, s_ = np.cos(h), np.sin(h)
+                d = np.asarray(p, float) - (x, y)
+                pts.append((c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1]))
+        if not pts:
+            return None
+        w = 0.5 * float(np.max(self.radius)) if within is None else float(within)
+        return boundary_touched(self.scene.object_spec.polygon(), pts, w)
+
     def _predicted(self, q, loc) -> np.ndarray:
         """The joint torques a localised contact's force would give."""
         pts = np.asarray(self.scene.arm.link_points(q), float)
@@ -238,6 +264,7 @@ class EvidenceRecorder:
         touching = np.flatnonzero(y[scene.object_layout.in_contact] > 0.5) + 1
         entry["true_links"] = touching.tolist()
         entry["true_points"] = scene.object_layout.points_of(y)[touching - 1].tolist()
+        entry["true_pose"] = [float(v) for v in y[scene.object_layout.pose]]
         tau = getattr(loop.signal, "external_torque", lambda: None)()
         if tau is None:
             entry["reason"] = "no external torque estimate"
