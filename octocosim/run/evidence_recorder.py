@@ -31,7 +31,60 @@ import numpy as np
 
 from ..grasp.sequence import Event
 
-__all__ = ["EvidenceRecorder", "chain_points"]
+__all__ = ["EvidenceRecorder", "chain_points", "unfelt_contact_kept"]
+
+
+def unfelt_contact_kept(arm, q, loc, joint: int, noise: float) -> bool:
+    """Whether a localisation may stand for a new contact that the swept joints did not feel.
+
+    A sweep of `joint` meets a contact on a link it moves, so the joints from `joint` on feel it.
+    Where they read nothing over the noise, a fit on all joints stands only if it is on a moving
+    link, predicts nothing over the noise at those joints, and lies near the sweeping joint's axis
+    (within the link's length and radius), where a contact loads them little.  A force along a
+    straight distal chain also leaves them unloaded; a fit pushed there (for instance by the
+    free-space restriction on where a contact may be) puts the contact on the tip's cap, far from
+    anything the arm touched.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    q : array_like, shape (n,)
+        Joint angles at the detection.
+    loc : octocosim.grasp.localisation.Localisation
+        The fit on all joints.
+    joint : int
+        The sweeping joint, 1-based.
+    noise : float
+        Standard deviation of the torque estimate, N.m.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    A straight 4-link arm pushed along its axis at the tip's cap loads no joint; near joint 3,
+    on link 3, a contact may stand, but not out at the tip:
+
+    >>> from octocosim.grasp.localisation import Localisation
+    >>> from octocosim.physics.arm import example_arm
+    >>> arm, q = example_arm(4), np.zeros(4)
+    >>> tip = Localisation(4, 0.1, np.array([0.425, 0.0]), np.array([-1.0, 0.0]), 0.0, 1e-3, True, on_cap=True)
+    >>> near = Localisation(3, 0.002, np.array([0.202, 0.025]), np.array([-1e-3, 0.0]), 0.0, 1e-3, True)
+    >>> unfelt_contact_kept(arm, q, tip, 3, 1e-4), unfelt_contact_kept(arm, q, near, 3, 1e-4)
+    (False, True)
+    """
+    from ..physics.arm import arm_parameter
+
+    q = np.asarray(q, dtype=float)
+    pts = np.asarray(arm.link_points(q), float)
+    a = loc.point - pts[:loc.link]
+    predicted = np.zeros(arm.n)
+    predicted[:loc.link] = a[:, 0] * loc.force[1] - a[:, 1] * loc.force[0]
+    if loc.link < joint or np.max(np.abs(predicted[joint - 1:])) > 4.0 * noise:
+        return False
+    reach = arm_parameter(arm, "length")[joint - 1] + arm_parameter(arm, "radius")[joint - 1]
+    return bool(np.hypot(*(loc.point - pts[joint - 1])) <= reach)
 
 
 def chain_points(q, lengths, base_pose) -> np.ndarray:
@@ -216,14 +269,6 @@ class EvidenceRecorder:
         w = 0.5 * float(np.max(self.radius)) if within is None else float(within)
         return boundary_touched(self.scene.object_spec.polygon(), pts, w)
 
-    def _predicted(self, q, loc) -> np.ndarray:
-        """The joint torques a localised contact's force would give."""
-        pts = np.asarray(self.scene.arm.link_points(q), float)
-        a = loc.point - pts[:loc.link]
-        out = np.zeros(self.scene.n)
-        out[:loc.link] = a[:, 0] * loc.force[1] - a[:, 1] * loc.force[0]
-        return out
-
     def observe(self, p, loop) -> None:
         """Add the period's detection, if any, and the recorded configurations at each event.
 
@@ -289,7 +334,7 @@ class EvidenceRecorder:
         moving = loc if self.localise_from == "all" else localise_contact(
             scene.arm, q, tau, noise=self.noise, sweep=(d.joint, 1.0), allowed=allowed, first_joint=d.joint)
         if moving is None:
-            if loc.link < d.joint or np.max(np.abs(self._predicted(q, loc)[d.joint - 1:])) > 4.0 * self.noise:
+            if not unfelt_contact_kept(scene.arm, q, loc, d.joint, self.noise):
                 entry["reason"] = "the swept links' joints felt no torque over the noise"
                 self.log.append(entry)
                 return
