@@ -214,3 +214,18 @@ def test_the_tight_model_stops_at_the_contacts_hull_where_the_model_reaches_beyo
     # extent, 0.02 m, above the top contacts at y = 0.03: the whole 0.1 m square
     assert m.polygon.area == pytest.approx(0.01, rel=1e-6)
     assert m.tight.area == pytest.approx(0.1 * 0.08 - 2 * 0.5 * 0.03 * 0.02, rel=1e-9)
+
+
+def test_a_point_outside_one_wrong_half_plane_stays_and_the_half_plane_goes():
+    # A 0.1 m square: a certain corner contact, and a contact on the top face whose normal is
+    # 0.15 rad off (a link that met the face near its end), so its half-plane cuts the corner by
+    # 12 mm.  The two are in one conflict each; the cutting one must go, not the corner, or the
+    # model loses the corner.
+    ev = Evidence(margin=0.0)
+    for p, n, u in [((0.05, 0.0), (0, -1), 1e-3), ((0.1, 0.05), (1, 0), 1e-3), ((0.0, 0.05), (-1, 0), 1e-3),
+                    ((0.1, 0.1), (np.sqrt(0.5), np.sqrt(0.5)), 3e-3),
+                    ((0.02, 0.1), (np.sin(0.15), np.cos(0.15)), 2e-3)]:
+        ev.add_contact(p, link=2, t=0.0, uncertainty=u, normal=n)
+    m = touch_model(ev, extent=0.01, point_uncertainty=5e-3)
+    assert m.dropped == [(4, "its half-plane cuts off other contacts")]
+    assert m.polygon.buffer(1e-9).contains(shapely.Point(0.1, 0.1))

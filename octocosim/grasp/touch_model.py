@@ -32,8 +32,9 @@ reason (:attr:`TouchModel.dropped`): one deeper inside the free space than
 its uncertainty (the arm was there without touching: a false or
 mislocalised contact), and, with the convex prior, the contacts whose
 half-plane cuts off other contacts by more than ``tolerance`` plus both
-uncertainties (the one in most such conflicts is dropped first, the least
-certain of those tied, until none is left).  Where the half-planes kept
+uncertainties (the one in most such conflicts is dropped first; of those tied,
+one whose normal, turned by under 0.2 rad, would cut nothing, then the least
+certain; until none is left).  Where the half-planes kept
 still leave a contact farther from the model than that slack (they can, together,
 where no two conflict: on a sliver, or at a sharp tip), the contacts' hull is
 added back: the first fact holds, and the half-planes give way.  ``convex=False`` keeps only the first and third facts:
@@ -194,10 +195,12 @@ def _depth_in(free, pts):
     return out
 
 
-def _conflicts(P, N, U, keep, tolerance, point_used):
+def _conflicts(P, N, U, keep, tolerance, point_used, turn: float = 0.2):
     """Greedily drop the contacts whose half-planes cut off other contacts; returns the dropped indices.
 
     Only the points of contacts in `point_used` count as cut off (the others give a half-plane only).
+    `turn` (rad): a half-plane that a normal turned by less than this would clear is the one to
+    doubt, of contacts otherwise tied.
     """
     dropped = []
     while True:
@@ -210,8 +213,17 @@ def _conflicts(P, N, U, keep, tolerance, point_used):
         count = conf.sum(0) + conf.sum(1)
         if count.max() == 0:
             return dropped
-        # the contact in most conflicts goes; of those tied, the least certain
+        # the contact in most conflicts goes; of those tied, first one whose half-plane a turn of
+        # under `turn` would clear of every point it cuts (a face contact's normal a tenth of a
+        # radian off, where the link met the face near its end, cuts a corner 0.1 m on by 15 mm:
+        # the corner is not the one to doubt), then the least certain
         tied = np.flatnonzero(count == count.max())
+        slack = tolerance + U[idx][:, None] + U[idx][None, :]
+        dist = np.hypot(*(P[idx][None, :, :] - P[idx][:, None, :]).transpose(2, 0, 1))
+        needed = np.where(conf, (D - slack) / np.maximum(dist, 1e-12), 0.0)
+        normal_wrong = (conf.sum(1) > 0) & (np.max(needed, axis=1) < np.sin(turn))
+        if normal_wrong[tied].any():
+            tied = tied[normal_wrong[tied]]
         worst = idx[tied[int(np.argmax(U[idx][tied]))]]
         keep[worst] = False
         dropped.append(int(worst))
