@@ -84,6 +84,30 @@ class Localisation:
     def __iter__(self):
         return iter((self.link, self.s, self.point, self.force, self.residual))
 
+    def joint_torques(self, points) -> np.ndarray:
+        """The joint torques this contact's force gives, ``(p - P_{j-1}) x f`` up to its link, 0 beyond.
+
+        Parameters
+        ----------
+        points : array_like, shape (n + 1, 2)
+            The arm's chain points (base, joints, tip) in the frame of :attr:`point`.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+
+        Examples
+        --------
+        >>> loc = Localisation(2, 0.05, np.array([0.15, 0.01]), np.array([0.0, -1.0]), 0.0, 1e-3, True)
+        >>> loc.joint_torques(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0], [0.3, 0.0]])).round(3).tolist()
+        [-0.15, -0.05, 0.0]
+        """
+        pts = np.asarray(points, dtype=float)
+        out = np.zeros(len(pts) - 1)
+        a = self.point - pts[:self.link]
+        out[:self.link] = a[:, 0] * self.force[1] - a[:, 1] * self.force[0]
+        return out
+
 
 def _cross_rows(a: np.ndarray) -> np.ndarray:
     """Rows [-a_y, a_x]: ``row @ f == a x f``."""
@@ -350,10 +374,7 @@ def _best_link(pts, lengths, radii, candidates, tau, noise, friction, friction_s
     j0 = min(f.first_joint for f in fits)
     best, best_chi2 = None, np.inf
     for fit in fits:
-        k = fit.link
-        pred = np.zeros(n)
-        a = fit.point - pts[:k]
-        pred[:k] = a[:, 0] * fit.force[1] - a[:, 1] * fit.force[0]
+        pred = fit.joint_torques(pts)
         chi2 = float(np.sum((tau[j0 - 1:] - pred[j0 - 1:]) ** 2)) / noise ** 2
         # a more distal link wins only on clearly better evidence: near a shared joint both fit
         if best is None or chi2 < best_chi2 - 4.0:

@@ -76,11 +76,8 @@ def unfelt_contact_kept(arm, q, loc, joint: int, noise: float) -> bool:
     """
     from ..physics.arm import arm_parameter
 
-    q = np.asarray(q, dtype=float)
-    pts = np.asarray(arm.link_points(q), float)
-    a = loc.point - pts[:loc.link]
-    predicted = np.zeros(arm.n)
-    predicted[:loc.link] = a[:, 0] * loc.force[1] - a[:, 1] * loc.force[0]
+    pts = np.asarray(arm.link_points(np.asarray(q, dtype=float)), float)
+    predicted = loc.joint_torques(pts)
     if loc.link < joint or np.max(np.abs(predicted[joint - 1:])) > 4.0 * noise:
         return False
     reach = arm_parameter(arm, "length")[joint - 1] + arm_parameter(arm, "radius")[joint - 1]
