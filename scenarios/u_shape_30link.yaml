@@ -8,8 +8,9 @@
 # moved 1.8 mm. The links wrap over the top of the U and bridge the notch at every position, so no
 # contact or free space lies in it; with hull.method: evidence and hull.convex: false the run ends
 # at 40.9 % (46.8 % before contacts were also placed from the swept joints and corroborated). Issue
-# 17's goal (12 %) needs exploration aimed into the notch: the planner aims there for a concave model
-# but, with a mislocalised contact in the notch's mouth, does not reach it (README).
+# 17's goal (12 %) needs exploration aimed into the notch, and the Octograsp's sweeps cannot give
+# it: played against the true U from all 858 candidate base poses, one attempt's links cover at
+# most 12 % of the slot, all of them 13 % (octocosim.studies.notch_reach, README).
 name: u_shape_30link
 description: Concave U explored by the 30-link arm - a notch wider than a link
 arm: ../models/arm_30link.yaml
