@@ -176,3 +176,26 @@ def test_every_phase_and_event_in_order_over_one_position():
     # phases and endings print and serialise as their names
     assert json.dumps([Phase.SWEEP, Ending.CONTACT, Event.ATTEMPT_DONE]) == '["sweep", "contact", "attempt_done"]'
     assert f"{Phase.SETTLE}" == str(Phase.SETTLE) == "settle"
+
+
+def test_between_sweeps_the_sequence_still_names_the_joint_the_attempt_has_got_to():
+    # A run stopped while joint 2 settles after its stop must say joint 2 in summary.json, not "no joint".
+    seq = OctograspSequence(3, _config(), ContactDetector(np.full(3, 0.01), hold_steps=1), np.full(3, 2.0))
+    seq.start_position(0.0, np.zeros(3), 0)
+    q, t, contact = np.zeros(3), 0.0, np.array([0.3, 0.2, 0.4])
+    settling = []
+    while seq.event != "attempt_done" and t < 200.0:
+        j = seq.moving_joint
+        errors = np.zeros(3)
+        if j >= 0 and q[j] >= contact[j]:
+            errors[j] = 1.0
+        q = seq.step(t, q.copy(), errors=errors)[0].copy()
+        if seq.phase == "sweep":
+            assert seq.last_joint == seq.moving_joint
+        elif seq.phase == "settle":
+            assert seq.moving_joint == -1
+            settling.append(seq.last_joint)
+        t += DT
+    assert seq.event == "attempt_done"
+    # Settles: after straightening (no sweep yet), then after each joint's stop.
+    assert sorted(set(settling)) == [-1, 0, 1, 2]

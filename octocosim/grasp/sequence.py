@@ -333,6 +333,25 @@ class OctograspSequence:
         m = self._move
         return m.joint if m is not None and m.kind == Phase.SWEEP else -1
 
+    @property
+    def last_joint(self) -> int:
+        """0-based index of the joint sweeping now or, between sweeps, swept last in this attempt (-1: none yet).
+
+        Examples
+        --------
+        >>> from octocosim.files.scenario import SequenceConfig
+        >>> from octocosim.run.defaults import chain_defaults
+        >>> seq = OctograspSequence(2, SequenceConfig(ramp_time=0.05, **chain_defaults(2)),
+        ...                         ContactDetector(np.full(2, 0.01)), sweep_limit=[1.0, 1.0])
+        >>> seq.last_joint  # no sweep yet; tests/test_sequence.py follows it through an attempt
+        -1
+        """
+        m = self._move
+        if m is not None and m.kind == Phase.SWEEP:
+            return m.joint
+        rec = self.sweeps[-1] if self.sweeps else None
+        return rec.joint - 1 if rec is not None and (rec.position, rec.attempt) == (self.position, self.attempt) else -1
+
     def start_position(self, t: float, q: np.ndarray, position: int) -> None:
         """Begin a base position: straighten from the measured configuration `q`.
 

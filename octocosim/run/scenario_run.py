@@ -238,11 +238,12 @@ class ScenarioRun:
 
     @staticmethod
     def _where(sim, seq) -> dict:
-        """Where the run is: simulated time, position, attempt, phase and moving joint (1-based)."""
+        """Where the run is: simulated time, position, attempt, phase and the joint the attempt has got to
+        (1-based: the one sweeping, or between sweeps the one swept last; 0 before the first)."""
         if sim is None or seq is None:
             return {"t": 0.0, "phase": "set-up or calibration"}
         return {"t": round(sim.t, 6), "position": seq.position + 1, "attempt": seq.attempt + 1,
-                "phase": seq.phase, "joint": seq.moving_joint + 1}
+                "phase": seq.phase, "joint": seq.last_joint + 1}
 
 
 def simulate(scenario, overrides: dict | None = None, progress: bool = False, profile: bool = False) -> RunResult:
