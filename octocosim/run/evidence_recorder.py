@@ -31,7 +31,7 @@ import numpy as np
 
 from ..grasp.sequence import Event
 
-__all__ = ["EvidenceRecorder", "chain_points", "unfelt_contact_kept"]
+__all__ = ["EvidenceRecorder", "boundary_touched_by", "chain_points", "place_contact", "unfelt_contact_kept"]
 
 
 def unfelt_contact_kept(arm, q, loc, joint: int, noise: float) -> bool:
@@ -84,6 +84,67 @@ def unfelt_contact_kept(arm, q, loc, joint: int, noise: float) -> bool:
     return bool(np.hypot(*(loc.point - pts[joint - 1])) <= reach)
 
 
+def place_contact(arm, q, tau, noise: float, joint: int, allowed=None, localise_from: str = "all",
+                  min_snr: float = 20.0):
+    """Where on the arm a new detection's contact is, from the external joint torques, or why not.
+
+    The joints before the sweeping one also feel the contacts earlier sweeps made (the
+    observer's estimate there lags their release), and the new contact is on a link the sweep
+    moves.  So with ``localise_from="swept"``, where the joints from the sweeping one on place it
+    on another link than all the joints do, they are right; where they feel nothing over the
+    noise, the fit on all joints stands only as :func:`unfelt_contact_kept` allows.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    q, tau : array_like, shape (n,)
+        Joint angles and external joint torques (N.m) at the detection.
+    noise : float
+        Standard deviation of the torque estimate, N.m.
+    joint : int
+        The sweeping joint, 1-based.
+    allowed : callable, optional
+        ``allowed(points)`` -> bool array: where a contact may be (e.g. outside the free space).
+    localise_from : {'all', 'swept'}
+    min_snr : float
+        Torques whose largest is under this many times `noise` are too weak to localise.
+
+    Returns
+    -------
+    (Localisation or None, str)
+        The localisation, or None and the reason (``""`` with a localisation).
+
+    Examples
+    --------
+    >>> from octocosim.physics.arm import example_arm
+    >>> arm = example_arm(4)
+    >>> place_contact(arm, np.zeros(4), np.full(4, 1e-4), 1e-4, 2)
+    (None, 'torques too weak to localise')
+
+    1 N across the straight arm 0.25 m out (on link 3, 0.05 m along it) loads the joints by
+    0.25, 0.15, 0.05 and 0 N.m; the fit, with the sweep's friction prior, is within 6 mm:
+
+    >>> loc, _ = place_contact(arm, np.zeros(4), np.array([0.25, 0.15, 0.05, 0.0]), 1e-4, 2, localise_from="swept")
+    >>> loc.link, round(float(loc.s), 2)
+    (3, 0.06)
+    """
+    from ..grasp.localisation import localise_contact
+
+    if float(np.max(np.abs(tau))) < min_snr * noise:
+        return None, "torques too weak to localise"
+    loc = localise_contact(arm, q, tau, noise=noise, sweep=(joint, 1.0), allowed=allowed)
+    if loc is None:
+        return None, "no torque over the noise"
+    moving = loc if localise_from == "all" else localise_contact(
+        arm, q, tau, noise=noise, sweep=(joint, 1.0), allowed=allowed, first_joint=joint)
+    if moving is None:
+        if not unfelt_contact_kept(arm, q, loc, joint, noise):
+            return None, "the swept links' joints felt no torque over the noise"
+    elif moving.link != loc.link:
+        loc = moving
+    return loc, ""
+
+
 def chain_points(q, lengths, base_pose) -> np.ndarray:
     """Chain points (base, joints, tip) of a planar serial arm, for one or many configurations.
 
@@ -114,6 +175,45 @@ def chain_points(q, lengths, base_pose) -> np.ndarray:
     pts = np.concatenate([np.zeros((len(q), 1, 2)), np.cumsum(steps, axis=1)], axis=1)
     pts += np.array([float(base_pose[0]), float(base_pose[1])])
     return pts[0] if one else pts
+
+
+def boundary_touched_by(log, shape, within: float) -> float | None:
+    """Fraction of the true object's boundary the arm touched at its detections (scoring only).
+
+    Each detection's true contact points are taken into the object's own frame at its pose
+    then, so a pushed object is scored on its own outline.
+
+    Parameters
+    ----------
+    log : list of dict
+        :attr:`EvidenceRecorder.log`: ``true_points`` and ``true_pose`` per detection.
+    shape : shapely Polygon
+        The object in its own frame.
+    within : float
+        How far along the boundary a contact counts, m.
+
+    Returns
+    -------
+    float or None
+        None without any true contact point.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> log = [{"true_points": [[1.05, 0.0]], "true_pose": [1.0, 0.0, 0.0]}]
+    >>> round(boundary_touched_by(log, box(-0.05, -0.05, 0.05, 0.05), 0.01), 3)
+    0.05
+    """
+    from ..grasp.metrics import boundary_touched
+
+    pts = []
+    for e in log:
+        for p in e.get("true_points") or []:
+            x, y, h = e["true_pose"]
+            c, s_ = np.cos(h), np.sin(h)
+            d = np.asarray(p, float) - (x, y)
+            pts.append((c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1]))
+    return boundary_touched(shape, pts, within) if pts else None
 
 
 class EvidenceRecorder:
@@ -241,10 +341,7 @@ class EvidenceRecorder:
         return allowed
 
     def boundary_touched(self, within: float | None = None) -> float | None:
-        """Fraction of the true object's boundary the arm touched at its detections (scoring only).
-
-        Each detection's true contact points are taken into the object's own frame at its pose
-        then, so a pushed object is scored on its own outline.
+        """:func:`boundary_touched_by` this run's detections (scoring only).
 
         Parameters
         ----------
@@ -252,19 +349,8 @@ class EvidenceRecorder:
             How far along the boundary a contact counts, m (default half the links' largest
             capsule radius, the model's point uncertainty).
         """
-        from ..grasp.metrics import boundary_touched
-
-        pts = []
-        for e in self.log:
-            for p in e.get("true_points") or []:
-                x, y, h = e["true_pose"]
-                c, s_ = np.cos(h), np.sin(h)
-                d = np.asarray(p, float) - (x, y)
-                pts.append((c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1]))
-        if not pts:
-            return None
         w = 0.5 * float(np.max(self.radius)) if within is None else float(within)
-        return boundary_touched(self.scene.object_spec.polygon(), pts, w)
+        return boundary_touched_by(self.log, self.scene.object_spec.polygon(), w)
 
     def observe(self, p, loop) -> None:
         """Add the period's detection, if any, and the recorded configurations at each event.
@@ -291,8 +377,6 @@ class EvidenceRecorder:
                 self._new_attempt = True
 
     def _contact(self, d, p, loop) -> None:
-        from ..grasp.localisation import localise_contact
-
         scene = self.scene
         a = self._attempt()
         base = self._base_at(p.t)
@@ -313,30 +397,12 @@ class EvidenceRecorder:
             self.log.append(entry)
             return
         entry["tau_ext"] = np.asarray(tau, float).tolist()
-        if float(np.max(np.abs(tau))) < self.min_snr * self.noise:
-            entry["reason"] = "torques too weak to localise"
-            self.log.append(entry)
-            return
-        tau = np.asarray(tau, float)
-        loc = localise_contact(scene.arm, q, tau, noise=self.noise, sweep=(d.joint, 1.0), allowed=allowed)
+        loc, reason = place_contact(scene.arm, q, np.asarray(tau, float), self.noise, d.joint, allowed,
+                                    self.localise_from, self.min_snr)
         if loc is None:
-            entry["reason"] = "no torque over the noise"
+            entry["reason"] = reason
             self.log.append(entry)
             return
-        # The joints before the sweeping one also feel the contacts earlier sweeps made (the
-        # observer's estimate there lags their release): the new contact is on the links the sweep
-        # moves, so where the joints from the sweeping one on place it on another link than all
-        # the joints do, they are right; and where they feel nothing over the noise, the contact
-        # must be on a moving link and predict as little there.
-        moving = loc if self.localise_from == "all" else localise_contact(
-            scene.arm, q, tau, noise=self.noise, sweep=(d.joint, 1.0), allowed=allowed, first_joint=d.joint)
-        if moving is None:
-            if not unfelt_contact_kept(scene.arm, q, loc, d.joint, self.noise):
-                entry["reason"] = "the swept links' joints felt no torque over the noise"
-                self.log.append(entry)
-                return
-        elif moving.link != loc.link:
-            loc = moving
         k, side = loc.link, loc.side
         point = self._to_base(loc.point[None, :], base)[0]
         entry.update(link=k, s=loc.s, s_std=loc.s_std, point=point.tolist(), force=loc.force.tolist(),
