@@ -139,12 +139,13 @@ def test_a_short_placement_study_beats_the_inverse_convex_hull(tmp_path):
             assert by[(obj, method)]["displacement_mm"]["worst"] < 16.0
 
 
-def _row(schedule, errors, tight, ich, k):
+def _row(schedule, errors, tight, ich, k, final=None):
     return {"arm": 4, "object": "square", "placement": k, "schedule": schedule, "object_pose": [0.2, 0.1, 0.0],
             "run": f"r{k}", "status": "completed",
             "summary": {"status": "completed", "area_error": errors[-1], "iou": 0.9, "object_displacement_max_m": 0.002,
                         "area_error_after_attempt": errors, "area_error_tight_after_attempt": tight,
-                        "area_error_ich_after_attempt": ich, "detection": {"precision": 1.0, "recall": 1.0}}}
+                        "area_error_ich_after_attempt": ich, "detection": {"precision": 1.0, "recall": 1.0},
+                        "area_error_vs_final_pose": final}}
 
 
 @pytest.mark.parametrize("method, runs, largest", [
@@ -161,3 +162,19 @@ def test_the_table_counts_the_runs_whose_error_rose_more_than_a_point(method, ru
     assert by[method]["rises"]["runs"] == runs
     assert by[method]["rises"]["largest"] == pytest.approx(largest)
     assert "rose >1 pt" in format_placement_table(list(by.values()))
+
+
+def test_the_table_scores_the_evidence_model_against_the_object_where_the_run_left_it_too():
+    # A pushed object: the model fits where the object ended better than where it began.
+    rows = [_row("planned", [20.0, 12.0], [15.0, 9.0], None, 0, final=4.0),
+            _row("planned", [30.0, 10.0], [15.0, 9.0], None, 1, final=6.0),
+            _row("fixed", [30.0, 14.0], [20.0, 10.0], [80.0, 70.0], 2, final=8.0)]
+    by = {t["method"]: t for t in placement_table(rows)}
+    assert by["evidence+planned"]["area_error_final_pose"]["median"] == pytest.approx(5.0)
+    assert by["evidence+planned"]["area_error_final_pose"]["worst"] == pytest.approx(6.0)
+    assert by["evidence+fixed"]["area_error_final_pose"]["median"] == pytest.approx(8.0)
+    assert by["tight+planned"]["area_error_final_pose"]["n"] == by["ich+fixed"]["area_error_final_pose"]["n"] == 0
+    text = format_placement_table(list(by.values())).splitlines()
+    assert "at final pose" in text[0]
+    line = next(x for x in text if "evidence+planned" in x)
+    assert "5.0/     6.0" in line

@@ -254,7 +254,9 @@ def placement_table(rows: list[dict]) -> list[dict]:
     kept contacts' hull, :attr:`~octocosim.grasp.touch_model.TouchModel.tight`) and ``ich+fixed`` (the paper's
     inverse convex hull on the fixed schedule's runs).
     Each row: ``arm``, ``object``, ``method``, ``area_error`` and ``iou`` (stats; IoU's
-    "worst" is its smallest), ``rises`` (how many runs' error rose by more than a point from
+    "worst" is its smallest), ``area_error_final_pose`` (stats of the evidence model against the
+    object where the run left it, which a grasp would meet; empty for the other methods),
+    ``rises`` (how many runs' error rose by more than a point from
     one attempt to the next, of how many, and the largest rise: the goal's "never more than 1
     point"), ``displacement_mm`` (stats of each run's largest),
     ``precision`` and ``recall`` (medians), ``runs`` and ``not_completed``.
@@ -288,6 +290,8 @@ def placement_table(rows: list[dict]) -> list[dict]:
             table.append({"arm": arm, "object": obj, "method": method, "runs": len(sel),
                           "not_completed": sum(1 for x in s if x.get("status") != "completed"),
                           "area_error": _stats(err), "iou": iou_s,
+                          "area_error_final_pose": _stats([x.get("area_error_vs_final_pose") for x in s]
+                                                          if method.startswith("evidence+") else []),
                           "rises": _rises([x.get(_SERIES[method.split("+")[0]]) for x in s]),
                           "displacement_mm": _stats([1000 * x["object_displacement_max_m"] for x in s
                                                      if x.get("object_displacement_max_m") is not None]),
@@ -315,12 +319,15 @@ def format_placement_table(table: list[dict]) -> str:
         return "-" if v is None else fmt.format(v)
 
     head = (f"{'arm':>4} {'object':<9} {'method':<17} {'runs':>4} {'area error % med/p90/worst':>27} "
-            f"{'IoU med/worst':>14} {'rose >1 pt: runs/max':>21} {'disp mm med/worst':>18} {'prec':>5} {'rec':>5}")
+            f"{'at final pose med/worst':>23} {'IoU med/worst':>14} {'rose >1 pt: runs/max':>21} "
+            f"{'disp mm med/worst':>18} {'prec':>5} {'rec':>5}")
     lines = [head, "-" * len(head)]
     for r in table:
         a, i, d, u = r["area_error"], r["iou"], r["displacement_mm"], r["rises"]
+        fp = r.get("area_error_final_pose") or {}
         lines.append(f"{r['arm']:>4} {r['object']:<9} {r['method']:<17} {r['runs']:>4} "
                      f"{f(a['median']):>9}/{f(a['p90']):>7}/{f(a['worst']):>8} "
+                     f"{f(fp.get('median')):>14}/{f(fp.get('worst')):>8} "
                      f"{f(i['median'], '{:.3f}'):>7}/{f(i['worst'], '{:.3f}'):>6} "
                      f"{u['runs']:>11}/{f(u['largest']):>9} "
                      f"{f(d['median']):>9}/{f(d['worst']):>8} {f(r['precision'], '{:.2f}'):>5} "
