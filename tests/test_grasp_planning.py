@@ -112,3 +112,30 @@ def test_re_evaluation_on_a_different_object(plans, arm30):
     # Within a contact tolerance that covers the model error, the grasp is back.
     loose = evaluate_grasp(arm30, plan.q, poly.buffer(-1e-3, join_style=2), tol=3e-3)
     assert loose.epsilon > 0.9 * plan.quality
+
+
+def test_the_pre_grasp_shape_leaves_the_straight_arm_clear_at_a_sharp_corner(arm30):
+    """A triangle's corner 3 mm off the straight 30-link arm (seed 2030's placement triangle after its
+    fixed run ended there): grown by half the gap with a mitre, its corner reached the arm and the
+    pre-grasp's wrap refused to start ("the straight arm already touches the object")."""
+    from shapely import affinity
+    from shapely.geometry import Polygon
+
+    from octocosim.grasp.wrap_planning import wrap_configuration
+    from octocosim.run.grasp_run import _clearance, pregrasp_shape
+
+    r = float(np.max(arm_parameter(arm30, "radius")))
+    side = 0.1
+    tri = Polygon([(0.0, 0.0), (-side / 2, side * np.sqrt(3) / 2), (side / 2, side * np.sqrt(3) / 2)])
+    tri = affinity.translate(tri, 0.6, r + 0.003)
+    gap = _clearance(arm30, tri, np.zeros(arm30.n), r)
+    assert gap == pytest.approx(0.003, abs=1e-9)
+    naive = tri.buffer(0.5 * gap, join_style=2)
+    assert _clearance(arm30, naive, np.zeros(arm30.n), r) < 2e-4      # the old pre-grasp shape touched
+    with pytest.raises(ValueError, match="already touches"):
+        wrap_configuration(arm30, naive)
+    grown = pregrasp_shape(arm30, tri, 0.01, r)
+    assert grown is not None and grown.contains(tri)
+    assert _clearance(arm30, grown, np.zeros(arm30.n), r) >= 0.5 * gap - 1e-6
+    q = wrap_configuration(arm30, grown)
+    assert q.shape == (arm30.n,) and np.all(np.isfinite(q))

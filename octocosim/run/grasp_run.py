@@ -31,7 +31,7 @@ import numpy as np
 from ..physics.arm import arm_parameter
 
 __all__ = ["APPROACH_SPEED", "GraspReport", "PlannedGrasp", "approach_time", "base_motor_force", "grasp",
-           "resolve_grasp_settings", "trial_settings"]
+           "pregrasp_shape", "resolve_grasp_settings", "trial_settings"]
 
 
 @dataclass
@@ -238,11 +238,9 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
         raise OctocosimError(f"{scene.scenario.name}: no grasp planned on the {name}: {e}") from None
     inner_poly = polygon.buffer(-settings.squeeze, join_style=2) if settings.squeeze > 0 else polygon
     inner = plan_grasp(arm, inner_poly, mu=mu) if settings.squeeze > 0 else plan
-    # the pre-grasp's shape must leave the straight arm clear (the wrap starts from it): at most half the gap
-    gap = _clearance(arm, polygon, np.zeros(arm.n), scene.radius)
-    clearance = min(settings.clearance, 0.5 * gap)
     # a waypoint: the wrap's geometry on the grown shape, without its forces
-    pre = wrap_configuration(arm, polygon.buffer(clearance, join_style=2)) if clearance > 5e-4 else None
+    grown = pregrasp_shape(arm, polygon, settings.clearance, scene.radius)
+    pre = wrap_configuration(arm, grown) if grown is not None else None
     on_truth = evaluate_grasp(arm, plan.q, truth, mu=mu)
     W = on_truth.wrench_set
     predicted = [float(W.max_disturbance([math.cos(a), math.sin(a), 0.0]).scale) if on_truth.contacts else 0.0
@@ -255,6 +253,52 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
                         plan.model.contact_links, predicted, pre, _path_clearance(arm, truth, inner.q if pre is None
                                                                                   else pre, scene.radius),
                         preload, success=bool(plan.success and inner.success))
+
+
+def pregrasp_shape(arm, polygon, clearance: float, radius, smallest: float = 5e-4):
+    """The shape the pre-grasp wraps: `polygon` grown by up to `clearance`, or None if that is under `smallest`.
+
+    The wrap starts from the straight arm, so the grown shape must leave it clear: by at least
+    half the arm's gap to `polygon`.  A mitred corner reaches further than the growth (twice as
+    far at 60 degrees), so the growth is halved until the grown shape itself keeps that gap.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    polygon : shapely Polygon
+        The shape the grasp is planned on, world frame.
+    clearance : float
+        The growth wanted (``grasp.clearance``), m.
+    radius : float or array
+        The links' capsule radii, m.
+    smallest : float
+        Growths below this give no pre-grasp, m.
+
+    Returns
+    -------
+    shapely Polygon or None
+
+    Examples
+    --------
+    A triangle whose corner points at the straight 8-link arm from 4 mm off its capsules:
+    grown by 2 mm with a mitre, the corner would touch the arm; grown by 1 mm it keeps 2 mm.
+
+    >>> from shapely.geometry import Polygon
+    >>> from octocosim.physics.arm import example_arm
+    >>> arm = example_arm(8)
+    >>> tri = Polygon([(0.45, 0.024), (0.40, 0.1106), (0.50, 0.1106)])
+    >>> grown = pregrasp_shape(arm, tri, 0.01, 0.02)
+    >>> round(_clearance(arm, grown, np.zeros(8), 0.02), 4)
+    0.002
+    """
+    gap = _clearance(arm, polygon, np.zeros(arm.n), radius)
+    c = min(float(clearance), 0.5 * gap)
+    while c >= smallest:
+        grown = polygon.buffer(c, join_style=2)
+        if _clearance(arm, grown, np.zeros(arm.n), radius) >= 0.5 * gap - 1e-6:
+            return grown
+        c *= 0.5
+    return None
 
 
 def _clearance(arm, polygon, q, radius) -> float:
