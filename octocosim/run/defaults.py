@@ -17,8 +17,11 @@ field                                   derived value
                                         links are unstable at 1 ms with ``held``)
 ``detection.method``                    ``reference_model`` up to 6 links, ``momentum_observer`` beyond
                                         (a free-running copy of a long held chain drifts)
-``sequence.tip_speed``                  ``r w_1 / 2``: a sweep overshoots by about half a link radius
-                                        in the base joint's time constant before it is stopped
+``sequence.tip_speed``                  ``r w_1 / 2`` up to 6 links: a sweep overshoots by about half a
+                                        link radius in the base joint's time constant before it is
+                                        stopped; ``r w_1 / 4`` beyond (each stop of a long chain kicks
+                                        the free object, by the square of the contact speed, and a
+                                        30-link attempt stops 25-30 times)
 ``sequence.ramp_time``                  ``3 / w_1``
 ``sequence.initial_amplitude``          ``min(0.3, 3 / n)`` rad: at most 3 rad of curl over the chain
 ``sequence.hold_preload``               1 up to 6 links, 0.3 beyond (the held springs of a long chain
@@ -108,7 +111,8 @@ def resolve_defaults(scenario, arm) -> tuple:
                                                                           c.damping_inertia))
         w1 = float(np.sqrt(gains.stiffness[0] / arm.mass_matrix(np.zeros(n))[0, 0]))
         if q.tip_speed == "auto":
-            out["sequence.tip_speed"] = round(0.5 * float(np.max(arm_parameter(arm, "radius"))) * w1, 5)
+            share = 0.25 if long_chain else 0.5
+            out["sequence.tip_speed"] = round(share * float(np.max(arm_parameter(arm, "radius"))) * w1, 5)
         if q.ramp_time == "auto":
             out["sequence.ramp_time"] = round(3.0 / w1, 4)
     for name, value in chain_defaults(n).items():
