@@ -206,3 +206,30 @@ def test_which_joints_place_a_contact_is_derived_from_the_chain(models_dir, n, e
     assert resolved.hull.localise_from == derived["hull.localise_from"] == expected
     pinned, derived = resolve_defaults(sc.with_changes(**{"hull.localise_from": "all"}), arm)
     assert pinned.hull.localise_from == "all" and "hull.localise_from" not in derived
+
+
+@pytest.mark.parametrize("n, pinned, share, per_sweep", [
+    (4, {}, 0.5, 10.0),                                  # the paper's pace: 10 s a sweep
+    (30, {}, 0.25, 20.0),                                # a long chain sweeps at half that pace
+    (30, {"sequence.tip_speed": "none"}, None, 10.0),    # no pace limit: no slower sweeps
+])
+def test_the_derived_pace_and_the_time_limit_that_follows_it(models_dir, n, pinned, share, per_sweep):
+    """sequence.tip_speed auto is a quarter of a link radius per base-joint time constant beyond six
+    links (half up to six), and simulation.max_time auto allows 10 s a sweep at half a radius, more
+    at a slower pace, so that a long chain's default run is not cut short."""
+    from octocosim.controller.impedance import impedance_gains
+    from octocosim.files.scenario import Scenario
+    from octocosim.run.defaults import resolve_defaults
+
+    arm = load_arm(models_dir / f"arm_{n}link.yaml")
+    sc = Scenario(name="derived", arm=str(models_dir / f"arm_{n}link.yaml"),
+                  object=str(models_dir / "square_200g.yaml"), base_pose=[0, 0, 0], object_pose=[0.2, 0.1, 0])
+    resolved, derived = resolve_defaults(sc.with_changes(**pinned) if pinned else sc, arm)
+    gains = impedance_gains(arm, derived["controller.tip_stiffness"],
+                            damping_inertia=derived["controller.damping_inertia"])
+    w1 = np.sqrt(gains.stiffness[0] / arm.mass_matrix(np.zeros(n))[0, 0])
+    r = float(np.max(arm.spec.link_array("radius")))
+    if share is not None:
+        assert derived["sequence.tip_speed"] == pytest.approx(share * r * w1, rel=1e-3)
+    sweeps = resolved.sequence.positions * resolved.sequence.attempts_per_position * n
+    assert resolved.simulation.max_time == pytest.approx(300.0 + per_sweep * sweeps, rel=1e-3)

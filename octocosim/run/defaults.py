@@ -30,8 +30,9 @@ field                                   derived value
                                         long arm straightening at once drags the object)
 ``hull.localise_from``                  ``all`` up to 6 links, ``swept`` beyond (a wrapped long chain
                                         holds earlier contacts on the joints nearer the base)
-``simulation.max_time``                 300 s plus 10 s per joint sweep of the budget
-                                        (positions x attempts x n)
+``simulation.max_time``                 300 s plus 10 s per joint sweep of the budget (positions x
+                                        attempts x n), times ``(r w_1 / 2) / tip_speed`` where the
+                                        pace is slower than that
 ======================================  ==============================================================
 
 The resolved values are reported in the run's ``summary.json``
@@ -106,13 +107,15 @@ def resolve_defaults(scenario, arm) -> tuple:
     if d.method == "auto":
         out["detection.method"] = "momentum_observer" if long_chain else "reference_model"
     k_tip = out.get("controller.tip_stiffness", c.tip_stiffness)
-    if q.tip_speed == "auto" or q.ramp_time == "auto":
+    r = float(np.max(arm_parameter(arm, "radius")))
+    w1 = None
+    if "auto" in (q.tip_speed, q.ramp_time, sim.max_time):
         gains = impedance_gains(arm, float(k_tip), damping_inertia=out.get("controller.damping_inertia",
                                                                           c.damping_inertia))
         w1 = float(np.sqrt(gains.stiffness[0] / arm.mass_matrix(np.zeros(n))[0, 0]))
         if q.tip_speed == "auto":
             share = 0.25 if long_chain else 0.5
-            out["sequence.tip_speed"] = round(share * float(np.max(arm_parameter(arm, "radius"))) * w1, 5)
+            out["sequence.tip_speed"] = round(share * r * w1, 5)
         if q.ramp_time == "auto":
             out["sequence.ramp_time"] = round(3.0 / w1, 4)
     for name, value in chain_defaults(n).items():
@@ -121,7 +124,10 @@ def resolve_defaults(scenario, arm) -> tuple:
     if sc.hull.localise_from == "auto":
         out["hull.localise_from"] = "swept" if long_chain else "all"
     if sim.max_time == "auto":
-        out["simulation.max_time"] = 300.0 + 10.0 * q.positions * q.attempts_per_position * n
+        # 10 s a sweep at half a link radius per base-joint time constant; a slower pace, longer
+        pace = out.get("sequence.tip_speed", q.tip_speed)
+        slow = 1.0 if pace == "none" else max(1.0, 0.5 * r * w1 / float(pace))
+        out["simulation.max_time"] = round(300.0 + 10.0 * slow * q.positions * q.attempts_per_position * n, 1)
     if not out:
         return sc, out
     return sc.with_changes(**out), out
