@@ -139,3 +139,13 @@ def test_the_pre_grasp_shape_leaves_the_straight_arm_clear_at_a_sharp_corner(arm
     assert _clearance(arm30, grown, np.zeros(arm30.n), r) >= 0.5 * gap - 1e-6
     q = wrap_configuration(arm30, grown)
     assert q.shape == (arm30.n,) and np.all(np.isfinite(q))
+
+
+def test_the_plan_converges_on_a_disc_where_a_placement_run_left_it(arm30, models_dir):
+    """Seed 2030's 30-link placement disc at the end of its fixed run: at IPOPT's 500 iterations
+    the plan stopped unconverged (epsilon 0, 'Maximum_Iterations_Exceeded'); it converges within
+    the default, to at least half the base motor's bound (``base_bound``)."""
+    disc = load_object(models_dir / "circle.yaml").polygon((0.40078346, 0.07611070, 2.89345773))
+    plan = plan_grasp(arm30, disc)
+    assert plan.success, plan.status
+    assert plan.quality > 0.5 * base_bound(arm30, disc)

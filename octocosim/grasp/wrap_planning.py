@@ -277,7 +277,7 @@ def _holding(pb, arm, P, ys, ns, C, D, o, L, mu, init):
 
 def plan_grasp(arm, polygon, mu: float = 0.3, disturbances=None, q0=None, rho: float = 1e3,
                effort: float = 0.1, simplify: float = 1e-4, contact_within: float = 1e-3,
-               self_within: float = 0.03, max_iter: int = 500, verbose: bool = False) -> GraspPlan:
+               self_within: float = 0.03, max_iter: int = 1500, verbose: bool = False) -> GraspPlan:
     """Plan a whole-arm wrap of `polygon` (world frame) with `arm` (base pose as loaded).
 
     Parameters
@@ -308,7 +308,8 @@ def plan_grasp(arm, polygon, mu: float = 0.3, disturbances=None, q0=None, rho: f
     self_within : float
         Link pairs closer than this (m) at `q0` get separation constraints.
     max_iter : int
-        IPOPT's iteration limit, for each of the two NLPs.
+        IPOPT's iteration limit, for each of the two NLPs (a converging solve stops sooner; at 500
+        the plan on a disc left 0.4 m out by a placement run stopped unconverged).
     verbose : bool
         Let IPOPT print its iterations and CasADi its timings.
 
