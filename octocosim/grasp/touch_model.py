@@ -208,8 +208,10 @@ def _conflicts(P, N, U, keep, tolerance, point_used, turn: float = 0.2):
         if len(idx) < 2:
             return dropped
         # how far contact j lies outside contact i's half-plane
-        D = np.einsum("ijk,ik->ij", P[idx][None, :, :] - P[idx][:, None, :], N[idx])
-        conf = (D > tolerance + U[idx][:, None] + U[idx][None, :]) & point_used[idx][None, :]
+        diff = P[idx][None, :, :] - P[idx][:, None, :]
+        D = np.einsum("ijk,ik->ij", diff, N[idx])
+        slack = tolerance + U[idx][:, None] + U[idx][None, :]
+        conf = (D > slack) & point_used[idx][None, :]
         count = conf.sum(0) + conf.sum(1)
         if count.max() == 0:
             return dropped
@@ -218,8 +220,7 @@ def _conflicts(P, N, U, keep, tolerance, point_used, turn: float = 0.2):
         # radian off, where the link met the face near its end, cuts a corner 0.1 m on by 15 mm:
         # the corner is not the one to doubt), then the least certain
         tied = np.flatnonzero(count == count.max())
-        slack = tolerance + U[idx][:, None] + U[idx][None, :]
-        dist = np.hypot(*(P[idx][None, :, :] - P[idx][:, None, :]).transpose(2, 0, 1))
+        dist = np.hypot(diff[..., 0], diff[..., 1])
         needed = np.where(conf, (D - slack) / np.maximum(dist, 1e-12), 0.0)
         normal_wrong = (conf.sum(1) > 0) & (np.max(needed, axis=1) < np.sin(turn))
         if normal_wrong[tied].any():

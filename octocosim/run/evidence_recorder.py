@@ -205,15 +205,10 @@ def boundary_touched_by(log, shape, within: float) -> float | None:
     0.05
     """
     from ..grasp.metrics import boundary_touched
+    from ..grasp.pose_fit import to_object_frame
 
-    pts = []
-    for e in log:
-        for p in e.get("true_points") or []:
-            x, y, h = e["true_pose"]
-            c, s_ = np.cos(h), np.sin(h)
-            d = np.asarray(p, float) - (x, y)
-            pts.append((c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1]))
-    return boundary_touched(shape, pts, within) if pts else None
+    pts = [to_object_frame(e["true_points"], e["true_pose"]) for e in log if e.get("true_points")]
+    return boundary_touched(shape, np.vstack(pts), within) if pts else None
 
 
 class EvidenceRecorder:
