@@ -310,7 +310,7 @@ def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sig
     >>> for p in pts[::2] + [0.002, 0.0]:
     ...     _ = ev.add_contact(p, 1, 1.0, 1e-4)
     >>> est = estimate_motion(ev)
-    >>> est.poses.round(4).tolist()
+    >>> (est.poses.round(4) + 0.0).tolist()  # + 0.0: a -0.0 heading prints as 0.0
     [[0.0, 0.0, 0.0], [0.002, 0.0, 0.0]]
     """
     atts = list(evidence.attempts)
