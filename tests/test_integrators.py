@@ -85,6 +85,38 @@ def _counters(stepper) -> float:
     return float(np.frombuffer(data, dtype=float, count=1, offset=offset)[0])
 
 
+def _rhs_evaluations(stepper) -> float:
+    """Right-hand sides evaluated so far: ocs_data's last counter, the serialized state's last 8 bytes."""
+    inst = stepper.instance
+    data = bytes(inst.calls.fmu.serializeFMUstate(inst.calls.get_state()))
+    return float(np.frombuffer(data[-8:], dtype=float)[0])
+
+
+def test_a_rosenbrock_step_at_an_equilibrium_evaluates_one_right_hand_side_and_leaves_the_state():
+    """x' = -k x + u held at u = k x: an equilibrium, as an object at rest with nothing touching it (every
+    calibration, every run until the first touch).  The state cannot move over the step, so the
+    Rosenbrock-W takes none of its stages and no Jacobian: one right-hand side a step, where the full
+    method takes four a step and more.  Off the equilibrium the full method runs, and its first stage
+    reuses that right-hand side (four a step as before).  The shortcut changes no result: square_4link's
+    and cuboid_30link's trajectory.csv were the same to the byte with and without it."""
+    x0, k = 1e-6, 50.0
+    u = k * x0                                   # -k x0 + u is exactly 0
+    with FmuStepper(build_fmu(_decay(), 2, "cs"), ["u"], ["y"], {"solver.method": 1.0}) as s:
+        start = _rhs_evaluations(s)
+        s.u[:] = u
+        for _ in range(50):
+            y = s.step(1e-3)
+        at_rest = _rhs_evaluations(s) - start
+        assert float(y[0]) == x0                # not a bit moved
+        assert at_rest == 50                    # one a communication step
+        s.u[:] = 0.0                            # the decay begins
+        for _ in range(50):
+            y = s.step(1e-3)
+        moving = _rhs_evaluations(s) - start - at_rest
+    assert moving >= 4 * 50
+    assert float(y[0]) == pytest.approx(x0 * np.exp(-k * 0.05), rel=1e-5)
+
+
 def test_a_w_method_keeps_its_accuracy_with_an_approximate_jacobian():
     """RA34PW2 is a W-method: a Jacobian that is only right about the stiff damping still gives the answer."""
     x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("p", 2)

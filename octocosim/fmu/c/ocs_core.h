@@ -105,6 +105,7 @@ typedef struct ocs_inst {
     double xs[OCS_A(OCS_NX)];
     double xn[OCS_A(OCS_NX)];
     double nominal[OCS_A(OCS_NX)]; /* ocs_nominal(p): the absolute tolerance of state i is atol * nominal[i] */
+    double f0[OCS_A(OCS_NX)];      /* Rosenbrock-W: f at the accepted state, kept across a rejected step */
 } ocs_inst;
 
 static const double ocs_start_x[OCS_A(OCS_NX)] = OCS_START_X;
@@ -544,9 +545,39 @@ static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
     const double t_end = t0 + H;
     double t = t0, h, err, fac, hs;
     double *g = c->xn; /* h J sum_j g_ij k_j, then the new state */
-    int i, s, j, last, n = 0;
+    int i, s, j, last, n = 0, have_f0, rest = 1;
     h = c->d.h_next > 0 ? c->d.h_next : H;
-    if (ocs_update_nominal(c) || ocs_jacobian(c, c->d.x)) return OCS_ERROR;
+    if (ocs_update_nominal(c)) return OCS_ERROR;
+    /* f at the state, as the first stage forms it (x + 0); it is that stage's right-hand side too */
+    for (i = 0; i < OCS_NX; i++) c->xs[i] = c->d.x[i] + 0.0;
+    if (ocs_rhs_at(c, c->xs, c->f0)) return OCS_ERROR;
+    have_f0 = 1;
+    for (i = 0; i < OCS_NX && rest; i++) rest = c->f0[i] == 0.0;
+    if (rest) {
+        /* An equilibrium (an object at rest, nothing touching it): the inputs are held over the
+         * communication step, so every stage below would be zero, every step accepted with a zero
+         * error, and the state would stay where it is.  Only the step-size control is run, so
+         * that the next step starts with the step size the full method would have left. */
+        while (t < t_end) {
+            if (++n > OCS_MAX_STEPS) break; /* the full method reports it */
+            if (hmax > 0 && h > hmax) h = hmax;
+            last = t + h >= t_end - 1e-13 * fabs(t_end) - 1e-300;
+            hs = last ? t_end - t : h;
+            t = last ? t_end : t + hs;
+            c->d.n_steps += 1;
+            h = (last && hs < h) ? fmax(h, hs * 5.0) : hs * 5.0;
+        }
+        if (t >= t_end) {
+            c->d.h_next = h;
+            c->d.time = t_end;
+            ocs_invalidate(c);
+            return OCS_OK;
+        }
+        t = t0;
+        n = 0;
+        h = c->d.h_next > 0 ? c->d.h_next : H;
+    }
+    if (ocs_jacobian(c, c->d.x)) return OCS_ERROR;
     while (t < t_end) {
         if (++n > OCS_MAX_STEPS) {
             ocs_logf(c, OCS_ERROR, "logStatusError", "doStep: more than %d integrator steps in [%g, %g]",
@@ -566,7 +597,9 @@ static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
                 for (j = 0; j < s; j++) acc += ocs_rw_a[s][j] * c->k[j][i];
                 c->xs[i] = c->d.x[i] + acc;
             }
-            if (ocs_rhs_at(c, c->xs, c->k[s])) return OCS_ERROR;
+            if (s == 0 && have_f0) memcpy(c->k[0], c->f0, OCS_NX * sizeof(double));
+            else if (ocs_rhs_at(c, c->xs, c->k[s])) return OCS_ERROR;
+            if (s == 0 && !have_f0) { memcpy(c->f0, c->k[0], OCS_NX * sizeof(double)); have_f0 = 1; }
             /* r = h f(x_s) + h J (sum_j g_sj k_j)[stiff] */
             {
                 double gs[OCS_A(OCS_NS)];
@@ -607,6 +640,7 @@ static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
                 return OCS_ERROR;
             }
             memcpy(c->d.x, c->xs, OCS_NX * sizeof(double));
+            have_f0 = 0;
             t = last ? t_end : t + hs;
             c->d.n_steps += 1;
             h = (last && hs < h) ? fmax(h, hs * fac) : hs * fac;
