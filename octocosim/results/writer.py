@@ -319,6 +319,7 @@ def summary_of(result, scores: dict, false_kept: int | None = None) -> dict:
         "thresholds": None if cal is None else [float(v) for v in cal.thresholds],
         "free_motion_error": [] if cal is None else [float(v) for v in cal.free_motion_error],
         "calibrated_joints": None if cal is None else int(cal.joints_reached),
+        "calibration_cached": None if cal is None else bool(getattr(cal, "cached", False)),
         "simulated_time_s": result.sim_time,
         "wall_time_s": result.wall_time,
         "cpu_time_s": result.cpu_time,

@@ -8,11 +8,23 @@ before it, moved, plus ``floor`` (scenario ``detection``).  The calibration
 stops at ``detection.calibration_time`` (or ``simulation.max_time``, if
 sooner); a joint whose sweep it did not reach keeps the floor alone, and
 the summary says how many joints were reached.
+
+A run's calibration depends on the arm, the controller, the detection
+settings, the pace and the simulation settings and the base pose, but not on where the
+object lies (the calibration puts it out of reach), nor on the model or the
+planner.  :func:`calibrate` with ``cache=True`` stores it
+in the build cache (:mod:`octocosim.native.build_cache`) under a hash of
+all that the calibration reads -- the scenario less those fields, the arm's and the
+object's files as loaded, octocosim's own sources, CasADi's version and the C
+compiler (which between them make the FMUs) -- so the runs of
+a sweep or a placement study calibrate once per arm and object.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import json
 
 import numpy as np
 
@@ -20,7 +32,15 @@ from ..grasp.detection import ContactDetector
 from .loop import ControlLoop, TimeLimit
 from .observers import Progress, WorstFreeMotionError
 
-__all__ = ["Calibration", "calibrate"]
+__all__ = ["Calibration", "calibrate", "calibration_key"]
+
+#: Scenario fields a calibration does not read: names, the object's placement, the model and the grasp,
+#: the base positions after the first (the calibration sweeps once) and the trajectory's sampling (it
+#: records none).  The base pose is read: the
+#: controller's model of the arm stands there, and its arithmetic differs in the last digits.
+_NOT_READ = {"name": None, "description": None, "object_pose": None, "hull": None,
+             "grasp": None, "sequence": ("positions", "position_angle", "planner", "converge", "replans"),
+             "simulation": ("record_every",)}
 
 
 @dataclass(frozen=True)
@@ -35,14 +55,76 @@ class Calibration:
         The largest free-motion error per joint (empty for a fixed threshold).
     joints_reached : int
         How many joints' sweeps the calibration saw (all, for a fixed threshold).
+    cached : bool
+        Taken from the build cache rather than simulated.
     """
 
     thresholds: np.ndarray
     free_motion_error: np.ndarray
     joints_reached: int
+    cached: bool = False
 
 
-def calibrate(scene, make_controller=None, progress: bool = False) -> Calibration:
+def _source_digest() -> str:
+    """A hash of octocosim's own Python and C sources: a changed algorithm is a changed calibration."""
+    global _SOURCES
+    if _SOURCES is None:
+        from pathlib import Path
+
+        from ..native.build_cache import content_hash
+
+        root = Path(__file__).resolve().parents[1]
+        files = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c", ".h") and p.is_file())
+        _SOURCES = content_hash(*[str(p.relative_to(root)).encode() + b"\0" + p.read_bytes() for p in files])
+    return _SOURCES
+
+
+_SOURCES = None
+
+
+def calibration_key(scene) -> str:
+    """The build-cache key of `scene`'s calibration: a hash of everything the calibration reads.
+
+    Parameters
+    ----------
+    scene : octocosim.run.scene.Scene
+        The arm and object, and the scenario (with its derived defaults).
+
+    Examples
+    --------
+    >>> from octocosim.files.scenario import load_scenario
+    >>> from octocosim.run.scene import Scene
+    >>> sc = load_scenario("scenarios/square_4link.yaml")
+    >>> key = calibration_key(Scene(sc))
+    >>> key == calibration_key(Scene(sc.with_changes(object_pose=[0.2, 0.3, 1.0], **{"hull.method": "ich"})))
+    True
+    >>> key == calibration_key(Scene(sc.with_changes(**{"detection.margin": 4.0})))
+    False
+    """
+    from ..native.build_cache import content_hash
+
+    read = scene.scenario.model_dump(mode="json")
+    for field, parts in _NOT_READ.items():
+        if parts is None:
+            read.pop(field, None)
+        else:
+            for part in parts:
+                read[field].pop(part, None)
+    # the run's time limit (derived from the number of positions) matters only where it cuts the calibration short
+    read["detection"]["calibration_time"] = min(read["detection"]["calibration_time"],
+                                                read["simulation"].pop("max_time"))
+    read["arm"], read["object"] = (scene.arm.spec.model_dump(mode="json"),
+                                   scene.object_spec.model_dump(mode="json"))
+    # the FMUs and compiled functions follow from the two files, the sources, CasADi and the compiler
+    import casadi
+
+    from ..fmu.packaging import _CFLAGS, _compiler_id
+
+    return content_hash(json.dumps(read, sort_keys=True), _source_digest(), casadi.__version__, _compiler_id(),
+                        _CFLAGS)
+
+
+def calibrate(scene, make_controller=None, progress: bool = False, cache: bool = False) -> Calibration:
     """Thresholds for `scene`'s detection settings.
 
     Parameters
@@ -53,12 +135,53 @@ def calibrate(scene, make_controller=None, progress: bool = False) -> Calibratio
         ``() -> (controller, signal)``; default ``scene.controller``.
     progress : bool
         Print a line on stderr as each joint's calibration sweep begins.
+    cache : bool
+        Take the calibration from the build cache, or store it there (see the module
+        docstring); only for the scene's own controller (`make_controller` None).
     """
     sc = scene.scenario
     d = sc.detection
     n = scene.n
     if d.threshold != "auto":
         return Calibration(np.full(n, float(d.threshold)), np.zeros(0), n)
+    if cache and make_controller is None:
+        return _cached(scene, progress)
+    return _calibrate(scene, make_controller, progress)
+
+
+def _cached(scene, progress: bool) -> Calibration:
+    from ..native.build_cache import cached_build
+    from ..files.atomic import write_json_atomic
+
+    made = []
+
+    def build(directory):
+        cal = _calibrate(scene, None, progress)
+        write_json_atomic(directory / "calibration.json",
+                          {"free_motion_error": cal.free_motion_error.tolist(), "joints_reached": cal.joints_reached})
+        made.append(cal)
+
+    entry = cached_build("calibration", calibration_key(scene), build)
+    if made:
+        return made[0]
+    data = json.loads((entry / "calibration.json").read_text())
+    worst = np.array(data["free_motion_error"], dtype=float)
+    if worst.shape != (scene.n,):
+        from ..errors import BuildCacheError
+
+        raise BuildCacheError(f"{entry / 'calibration.json'}: {worst.size} free-motion errors for {scene.n} joints")
+    d = scene.scenario.detection
+    if progress:
+        import sys
+
+        print(f"calibration: taken from the build cache ({entry})", file=sys.stderr, flush=True)
+    return Calibration(d.margin * worst + d.floor, worst, int(data["joints_reached"]), cached=True)
+
+
+def _calibrate(scene, make_controller, progress: bool) -> Calibration:
+    sc = scene.scenario
+    d = sc.detection
+    n = scene.n
     far = tuple(sc.object_pose)
     sim = scene.simulation((0.0, 0.0, 0.0), np.zeros(n), (far[0] + 100.0, far[1], far[2]))
     try:

@@ -55,9 +55,15 @@ class ScenarioRun:
         return self.scene.controller()
 
     def calibrate(self):
-        """The detection thresholds (:func:`octocosim.run.calibration.calibrate`)."""
+        """The detection thresholds (:func:`octocosim.run.calibration.calibrate`).
+
+        Taken from the build cache, or stored there, unless a subclass replaces :meth:`controller`
+        (the cache's key knows only the scene's own controller).
+        """
         from .calibration import calibrate
 
+        if type(self).controller is ScenarioRun.controller:
+            return calibrate(self.scene, progress=self.progress, cache=True)
         return calibrate(self.scene, self.controller, progress=self.progress)
 
     def _say(self, text: str) -> None:
