@@ -70,9 +70,14 @@ def test_square_4link_second_position_cuts_the_error_by_at_least_30_percent(full
 
 @pytest.fixture(scope="session")
 def cuboid_run(tmp_path_factory):
-    """The whole cuboid_30link scenario on the FMUs (about 5.5 minutes: 1068 s simulated)."""
+    """The whole cuboid_30link scenario on the FMUs (1068 s simulated after a 600 s calibration).
+
+    The trajectory is kept every 0.1 s instead of every 10 ms: the run is the same to the last
+    digit (recording only observes the loop), and its trajectory.csv 28 MB instead of 281 MB.
+    """
     out = tmp_path_factory.mktemp("cuboid_30link")
-    status = main(["run", str(SCENARIOS / "cuboid_30link.yaml"), "-o", str(out), "-q"])
+    status = main(["run", str(SCENARIOS / "cuboid_30link.yaml"), "-o", str(out), "-q",
+                   "--set", "simulation.record_every=100"])
     return status, json.loads((out / "summary.json").read_text()), out
 
 
