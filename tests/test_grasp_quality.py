@@ -101,41 +101,37 @@ def test_one_side_removed_no_force_closure(k, mu):
 
 
 def closed_form_epsilon(W, f):
-    """min over the unit sphere of h(u) = sum_c f max(0, u . w_c1, u . w_c2), by sampling and polishing."""
-    G = W.G
-    owner = W.owner
+    """The exact answer by another route: with each contact's force limited to f, ``W`` is the Minkowski
+    sum over the contacts of ``f conv{0, w_c1, w_c2}`` (support h(u) = sum_c f max(0, u . w_c1, u . w_c2)),
+    so its vertices are among the 3^k sums of one of 0, f w_c1, f w_c2 per contact: the hull of all of
+    them, with no LP and no lazy refinement, and its nearest facet.  (An earlier reference sampled h over
+    the sphere and polished the best samples with Nelder-Mead; on the kinks of h it stopped up to 2.2 %
+    above the minimum, two contacts at one point, angles 3.97, 3.97, 2.15, 3.42 and mu 0.80.)"""
+    import itertools
 
-    def h(u):
-        u = np.asarray(u) / np.linalg.norm(u)
-        vals = u @ G
-        per = np.zeros(len(W.contacts))
-        np.maximum.at(per, owner, vals)
-        return float(np.sum(f * np.maximum(per, 0.0)))
+    from scipy.spatial import ConvexHull, QhullError
 
-    m = 2000
-    i = np.arange(m) + 0.5
-    phi, z = np.pi * (1 + 5 ** 0.5) * i, 1 - 2 * i / m
-    pts = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
-    vals = np.array([h(p) for p in pts])
-    best = min(minimize(h, pts[j], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-12,
-                                                                     "maxiter": 4000}).fun
-               for j in np.argsort(vals)[:6])
-    return best
+    per = [[np.zeros(3)] + [f * W.G[:, j] for j in np.flatnonzero(W.owner == c)] for c in range(len(W.contacts))]
+    sums = np.array([np.sum(choice, axis=0) for choice in itertools.product(*per)])
+    try:
+        hull = ConvexHull(sums)
+    except QhullError:
+        return 0.0          # flat: no interior
+    return max(float(np.min(-hull.equations[:, 3])), 0.0)
 
 
 @settings(max_examples=6, deadline=None)
 @given(st.lists(st.floats(0, 2 * np.pi), min_size=3, max_size=6), st.floats(0.1, 0.8))
 @example(angles=[0.0, 3.0, 3.0, 1e-05], mu=0.75)
+@example(angles=[3.971822082429291, 3.971822082429291, 2.147559587532021, 3.415974892809603], mu=0.7972988330830396)
 def test_epsilon_matches_closed_form_support(angles, mu):
     f = 1.0
     W = GraspWrenchSet.force_limited(ring(len(angles), mu, angles), f, length=R)
     eps = W.epsilon()
     assert eps.converged
-    ref = closed_form_epsilon(W, f)
-    assert eps.epsilon <= ref + 1e-9           # the sampled minimum is never below the true one
-    # with two contacts at one point (the example: angles 0, 3, 3, 1e-5) the refinement finds the
-    # same facet again, its new support point not cutting it, and stops 2e-6 (1.6e-6 relative) short
-    assert eps.epsilon == pytest.approx(ref, rel=1e-5, abs=1e-6)
+    # the first example: two contacts at one point give two facets 1e-6 apart in normal, which the
+    # refinement once took for one and stopped 2.1e-6 (1.6e-6 relative) short
+    assert eps.epsilon == pytest.approx(closed_form_epsilon(W, f), rel=1e-9, abs=1e-9)
 
 
 @settings(max_examples=6, deadline=None)

@@ -458,7 +458,9 @@ class GraspWrenchSet:
             order = np.argsort(dist)
             k = order[0]
             nu = nrm[k] / np.linalg.norm(nrm[k])
-            if any(np.allclose(nu, v, atol=1e-12) for v in checked) or n_lp >= max_lp:
+            # the same facet again (allclose's default rtol of 1e-5 took a neighbouring facet, 1e-6
+            # away, for it, and stopped 1.6e-6 short of the answer)
+            if any(np.allclose(nu, v, rtol=0.0, atol=1e-12) for v in checked) or n_lp >= max_lp:
                 return EpsilonResult(float(dist[k]), nu, n_lp, n_lp < max_lp)
             h, w = self.support(nu)
             n_lp += 1
