@@ -23,7 +23,7 @@ def test_a_cached_calibration_is_the_calibration_made_afresh_where_the_object_li
     first = calibrate(_scene(), cache=True)          # computed or taken from an earlier run of this session
     other = _scene(object_pose=[0.05, 0.3, 2.0],
                    **{"hull.method": "evidence", "sequence.planner": "planned", "sequence.positions": 3,
-                      "simulation.record_every": 1})
+                      "sequence.attempts_per_position": 2, "simulation.record_every": 1})
     cached = calibrate(other, cache=True)
     assert cached.cached
     fresh = calibrate(other)
@@ -37,7 +37,7 @@ def test_a_cached_calibration_is_the_calibration_made_afresh_where_the_object_li
 
 @pytest.mark.parametrize("changes", [
     {"detection.margin": 4.0}, {"detection.floor": 2e-4}, {"controller.tip_stiffness": 3.0},
-    {"sequence.tip_speed": 0.01}, {"simulation.max_time": 5.0}, {"sequence.ramp_time": 0.5}, {"simulation.step": 5e-4},
+    {"sequence.tip_speed": 0.01}, {"sequence.ramp_time": 0.5}, {"simulation.step": 5e-4},
     {"simulation.fmi_version": 3}, {"detection.method": "momentum_observer"},
     {"arm": str(MODELS / "arm_30link.yaml")},
     # the controller's model of the arm stands at the base pose: a calibration from another base pose
@@ -46,6 +46,25 @@ def test_a_cached_calibration_is_the_calibration_made_afresh_where_the_object_li
 ], ids=lambda c: next(iter(c)))
 def test_the_key_changes_with_what_the_calibration_reads(changes):
     assert calibration_key(_scene(**changes)) != calibration_key(_scene())
+
+
+def test_a_calibration_is_shared_by_every_time_limit_it_finishes_within_and_a_cut_one_by_its_own():
+    import json
+
+    from octocosim.native.build_cache import cache_dir
+
+    full = calibrate(_scene(), cache=True)
+    data = json.loads((cache_dir() / "calibration" / calibration_key(_scene()) / "calibration.json").read_text())
+    assert 0 < data["finished_at"] < 100.0           # four sweeps of at most 1 rad
+    # a run of more positions has a longer derived time limit, one of fewer a shorter one: the same calibration
+    assert calibrate(_scene(**{"detection.calibration_time": 150.0}), cache=True).cached
+    short = _scene(**{"detection.calibration_time": 0.2 * data["finished_at"]})
+    cut = calibrate(short, cache=True)               # not the finished one
+    assert cut.joints_reached < full.joints_reached
+    again = calibrate(short, cache=True)
+    assert again.cached and again.joints_reached == cut.joints_reached
+    np.testing.assert_array_equal(again.thresholds, cut.thresholds)
+    np.testing.assert_array_equal(cut.thresholds, calibrate(short).thresholds)
 
 
 def test_a_damaged_entry_is_calibrated_again_and_a_replaced_controller_is_never_cached(tmp_path):

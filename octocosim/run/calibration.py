@@ -10,21 +10,23 @@ sooner); a joint whose sweep it did not reach keeps the floor alone, and
 the summary says how many joints were reached.
 
 A run's calibration depends on the arm, the controller, the detection
-settings, the pace and the simulation settings and the base pose, but not on where the
-object lies (the calibration puts it out of reach), nor on the model or the
-planner.  :func:`calibrate` with ``cache=True`` stores it
-in the build cache (:mod:`octocosim.native.build_cache`) under a hash of
-all that the calibration reads -- the scenario less those fields, the arm's and the
-object's files as loaded, octocosim's own sources, CasADi's version and the C
-compiler (which between them make the FMUs) -- so the runs of
-a sweep or a placement study calibrate once per arm and object.
+settings, the pace, the simulation settings and the base pose, but not on
+where the object lies (the calibration puts it out of reach), nor on the
+model or the planner.  :func:`calibrate` with ``cache=True`` keeps it in
+the build cache (:mod:`octocosim.native.build_cache`) under a hash of all
+that the calibration reads: the scenario less those fields, the arm's and
+the object's files as loaded, octocosim's own sources, CasADi's version and
+the C compiler (which between them make the FMUs).  A calibration that
+finished serves every time limit it finished within (a run's derived limit
+grows with its number of positions); one that its limit cut short is kept
+under that limit.  The runs of a sweep or a placement study so calibrate
+once per arm, object and settings.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import json
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,11 +37,12 @@ from .observers import Progress, WorstFreeMotionError
 __all__ = ["Calibration", "calibrate", "calibration_key"]
 
 #: Scenario fields a calibration does not read: names, the object's placement, the model and the grasp,
-#: the base positions after the first (the calibration sweeps once) and the trajectory's sampling (it
-#: records none).  The base pose is read: the
+#: the base positions after the first and the attempts per position (the calibration sweeps each joint
+#: once, in one attempt) and the trajectory's sampling (it records none).  The base pose is read: the
 #: controller's model of the arm stands there, and its arithmetic differs in the last digits.
 _NOT_READ = {"name": None, "description": None, "object_pose": None, "hull": None,
-             "grasp": None, "sequence": ("positions", "position_angle", "planner", "converge", "replans"),
+             "grasp": None, "sequence": ("positions", "attempts_per_position", "position_angle", "planner",
+                                             "converge", "replans"),
              "simulation": ("record_every",)}
 
 
@@ -82,13 +85,17 @@ def _source_digest() -> str:
 _SOURCES = None
 
 
-def calibration_key(scene) -> str:
+def calibration_key(scene, limited: bool = False) -> str:
     """The build-cache key of `scene`'s calibration: a hash of everything the calibration reads.
 
     Parameters
     ----------
     scene : octocosim.run.scene.Scene
         The arm and object, and the scenario (with its derived defaults).
+    limited : bool
+        The key of a calibration that its time limit cut short, which includes the limit.  A
+        calibration that finished is the same under any limit it finished within, so its key
+        leaves the limit out (the entry records when it finished).
 
     Examples
     --------
@@ -110,9 +117,9 @@ def calibration_key(scene) -> str:
         else:
             for part in parts:
                 read[field].pop(part, None)
-    # the run's time limit (derived from the number of positions) matters only where it cuts the calibration short
-    read["detection"]["calibration_time"] = min(read["detection"]["calibration_time"],
-                                                read["simulation"].pop("max_time"))
+    limit = min(read["detection"].pop("calibration_time"), read["simulation"].pop("max_time"))
+    if limited:
+        read["limit"] = limit
     read["arm"], read["object"] = (scene.arm.spec.model_dump(mode="json"),
                                    scene.object_spec.model_dump(mode="json"))
     # the FMUs and compiled functions follow from the two files, the sources, CasADi and the compiler
@@ -150,21 +157,31 @@ def calibrate(scene, make_controller=None, progress: bool = False, cache: bool =
 
 
 def _cached(scene, progress: bool) -> Calibration:
-    from ..native.build_cache import cached_build
-    from ..files.atomic import write_json_atomic
+    """Look for a finished calibration, then for one cut at this limit; else calibrate and store it."""
+    from ..native.build_cache import cache_dir, cached_build, verify_entry
 
-    made = []
+    sc = scene.scenario
+    limit = min(sc.detection.calibration_time, sc.simulation.max_time)
+    finished, cut = (cache_dir() / "calibration" / calibration_key(scene, limited) for limited in (False, True))
+    for entry in (finished, cut):
+        if verify_entry(entry) is None:
+            data = json.loads((entry / "calibration.json").read_text())
+            if entry == cut or (data["finished_at"] is not None and data["finished_at"] <= limit):
+                return _from_entry(scene, entry, data, progress)
+    cal, t_end, was_cut = _calibrate(scene, None, progress, timed=True)
 
-    def build(directory):
-        cal = _calibrate(scene, None, progress)
+    def store(directory):
+        from ..files.atomic import write_json_atomic
+
         write_json_atomic(directory / "calibration.json",
-                          {"free_motion_error": cal.free_motion_error.tolist(), "joints_reached": cal.joints_reached})
-        made.append(cal)
+                          {"free_motion_error": cal.free_motion_error.tolist(), "joints_reached": cal.joints_reached,
+                           "finished_at": None if was_cut else t_end, "limit": limit})
 
-    entry = cached_build("calibration", calibration_key(scene), build)
-    if made:
-        return made[0]
-    data = json.loads((entry / "calibration.json").read_text())
+    cached_build("calibration", (cut if was_cut else finished).name, store)
+    return cal
+
+
+def _from_entry(scene, entry, data, progress: bool) -> Calibration:
     worst = np.array(data["free_motion_error"], dtype=float)
     if worst.shape != (scene.n,):
         from ..errors import BuildCacheError
@@ -178,7 +195,7 @@ def _cached(scene, progress: bool) -> Calibration:
     return Calibration(d.margin * worst + d.floor, worst, int(data["joints_reached"]), cached=True)
 
 
-def _calibrate(scene, make_controller, progress: bool) -> Calibration:
+def _calibrate(scene, make_controller, progress: bool, timed: bool = False):
     sc = scene.scenario
     d = sc.detection
     n = scene.n
@@ -195,10 +212,13 @@ def _calibrate(scene, make_controller, progress: bool) -> Calibration:
         loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, seq, [worst, *lines],
                            compiled=sc.simulation.loop == "compiled")
         signal.reset(*loop.sensors())
+        cut = False
         try:
             loop.run_until_done(min(d.calibration_time, sc.simulation.max_time))
         except TimeLimit:
-            pass  # the joints not reached keep the floor (see the module docstring)
+            cut = True  # the joints not reached keep the floor (see the module docstring)
+        t_end = float(sim.t)
     finally:
         scene.free(sim)
-    return Calibration(d.margin * worst.worst + d.floor, worst.worst, worst.reached + 1)
+    cal = Calibration(d.margin * worst.worst + d.floor, worst.worst, worst.reached + 1)
+    return (cal, t_end, cut) if timed else cal
