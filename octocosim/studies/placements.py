@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OBJECTS", "SCHEDULES", "random_placements", "placement_runs", "run_placements", "placement_table",
-           "format_placement_table", "placements_cli"]
+__all__ = ["OBJECTS", "SCHEDULES", "random_placements", "placement_runs", "calibrations_first", "run_placements",
+           "placement_table", "format_placement_table", "placements_cli"]
 
 _MODELS = Path(__file__).resolve().parents[2] / "models"
 
@@ -152,6 +152,33 @@ def _scenario_file(out: Path, n_links: int, obj: str) -> Path:
     return path
 
 
+def calibrations_first(jobs: list) -> list:
+    """The jobs reordered so that one run of each arm and object comes before the second of any.
+
+    Workers then start the runs that calibrate each arm and object first, and the later ones find
+    those calibrations in the build cache (:mod:`octocosim.run.calibration`) instead of computing
+    them side by side.  Otherwise the order is kept.
+
+    Parameters
+    ----------
+    jobs : list
+        Items whose first element is a run of :func:`placement_runs` (with ``arm`` and ``object``).
+
+    Examples
+    --------
+    >>> runs = [({"arm": 30, "object": o}, s) for o in ("cuboid", "square") for s in ("fixed", "planned")]
+    >>> [(r["object"], s) for r, s in calibrations_first(runs)]
+    [('cuboid', 'fixed'), ('square', 'fixed'), ('cuboid', 'planned'), ('square', 'planned')]
+    """
+    counts: dict = {}
+    rank = []
+    for job in jobs:
+        group = (job[0]["arm"], job[0]["object"])
+        rank.append(counts.get(group, 0))
+        counts[group] = rank[-1] + 1
+    return [job for _, _, job in sorted(zip(rank, range(len(jobs)), jobs), key=lambda t: t[:2])]
+
+
 def run_placements(runs: list[dict], out_dir, workers: int = 2, progress: bool = True) -> list[dict]:
     """Run the study's runs (skipping those already finished in `out_dir`); returns one row per run.
 
@@ -198,6 +225,7 @@ def run_placements(runs: list[dict], out_dir, workers: int = 2, progress: bool =
     elif todo:
         from dask.distributed import as_completed
 
+        todo = calibrations_first(todo)
         client, cluster = _client(workers, None)
         try:
             futs = {client.submit(run_one, sc, d, r["overrides"], pure=False, key=f"octocosim-{rid}"): (r, rid, d)
