@@ -177,6 +177,21 @@ def test_motion_within_the_goal(name):
     assert area_error(est.model.polygon, shape) < min(3.0, area_error(static.polygon, shape) / 3)
 
 
+@pytest.mark.parametrize("name", ["square", "pentagon"])
+def test_an_object_that_never_moved_is_left_where_it_was(name):
+    """No motion at all, 4 attempts of 30 noisy contacts: the fitted moves are the noise's, and the
+    test of each move keeps every attempt at the first one's pose, so the shape is the static carve's.
+    Without the test (significance None) the noise moves the object."""
+    shape = translate(SHAPES[name](), 0.6, 0.3)
+    rng = np.random.default_rng(11)
+    ev, _ = make_evidence(shape, 120, 60, rng, poses=np.zeros((4, 3)), corner_fraction=0.3, normal_noise=0.03)
+    est = estimate_motion(ev)
+    assert np.all(est.poses == 0.0)
+    assert area_error(est.model.polygon, shape) == pytest.approx(area_error(carve_model(ev).polygon, shape))
+    loose = estimate_motion(ev, significance=None)
+    assert np.abs(loose.poses).max() > 1e-5
+
+
 def test_circle_motion_position_only():
     """A circle's heading is unobservable (the prior holds it); its position is not."""
     shape, _, est, position, _ = _motion_case("circle", 2, 120)

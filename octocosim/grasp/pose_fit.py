@@ -99,7 +99,13 @@ def _planes(ref, p, n, match_radius, max_angle, k=3):
 
 def _fit_attempt(ref, contacts, unc, normals, free, x0, prior, centre, sigma_free, match_radius=0.02,
                  max_angle=0.3, normal_sigma=0.03):
-    """Pose of one attempt against a reference model (object frame); returns (pose, cost)."""
+    """Pose of one attempt against a reference model (object frame); returns (pose, cost, cost at x0).
+
+    The costs are scipy's robust ``0.5 sum rho(r^2)`` (soft-L1 at a scale of 2, quadratic
+    for residuals under it) over the residuals scaled by their uncertainties, the prior's
+    included (zero at `x0`); ``2 (cost at x0 - cost)`` is the likelihood-ratio statistic of the
+    move from `x0`.
+    """
     import shapely
     from scipy.optimize import least_squares
     from scipy.spatial import cKDTree
@@ -153,6 +159,7 @@ def _fit_attempt(ref, contacts, unc, normals, free, x0, prior, centre, sigma_fre
         return np.concatenate(parts)
 
     x = v0
+    start = None
     for _ in range(3):
         # Faces are matched at the current pose and kept through each solve
         # (re-matching inside it would make the residuals jump).
@@ -163,6 +170,9 @@ def _fit_attempt(ref, contacts, unc, normals, free, x0, prior, centre, sigma_fre
         ii, jj = _planes(ref, to_object_frame(contacts, pose), n_obj, match_radius, max_angle)
         plain = np.ones(len(contacts), bool)
         plain[ii] = False
+        if start is None:
+            z = (residuals(x) / 2.0) ** 2
+            start = float(0.5 * 4.0 * np.sum(2.0 * (np.sqrt(1.0 + z) - 1.0)))
         # Distances are piecewise linear in the pose: forward differences of
         # 1e-6 m / rad stay inside one piece almost always.
         sol = least_squares(residuals, x, method="trf", loss="soft_l1", f_scale=2.0, diff_step=1e-6,
@@ -171,4 +181,4 @@ def _fit_attempt(ref, contacts, unc, normals, free, x0, prior, centre, sigma_fre
         x = sol.x
         if done:
             break
-    return _compose(centre, x), float(sol.cost)
+    return _compose(centre, x), float(sol.cost), start

@@ -233,7 +233,8 @@ class MotionEstimate:
 
 
 def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sigma=(0.02, 0.02, 0.2),
-                    sigma_free: float | None = None, tolerance=(2e-5, 2e-4), spacing: float = 2e-3) -> MotionEstimate:
+                    sigma_free: float | None = None, tolerance=(2e-5, 2e-4), spacing: float = 2e-3,
+                    significance: float | None = 0.01) -> MotionEstimate:
     """Joint estimate of the object's pose per attempt and its shape in its own frame.
 
     Unknowns: the pose ``g_a`` (SE(2)) of every attempt but the first
@@ -275,6 +276,16 @@ def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sig
     parameters; alternating keeps each step a 3-unknown problem and the
     shape exactly :func:`carve_model`'s.
 
+    Last, each attempt's move from the attempt before it is tested: fitted
+    again from the previous attempt's pose, against the model of all other
+    attempts, it must lower the cost by a likelihood ratio ``2 (cost at the
+    previous pose - cost)`` above the chi-squared quantile of 3 degrees of
+    freedom at `significance`; otherwise the attempt keeps the previous
+    attempt's pose.  A move the evidence cannot tell from its noise is then
+    not taken (on cuboid_30link's evidence every per-attempt move of 2-3 mm
+    and 0.01 rad was within two standard deviations, and taking them made the
+    shape worse than leaving the object where it was).
+
     Parameters
     ----------
     evidence : octocosim.grasp.evidence.Evidence
@@ -290,6 +301,8 @@ def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sig
     tolerance : (float, float)
     spacing : float
         Spacing of the model's boundary samples (m).
+    significance : float or None
+        Level of the test of each attempt's move (None: every fitted move is kept).
 
     Returns
     -------
@@ -341,12 +354,27 @@ def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sig
             if ref.polygon.is_empty:
                 continue
             c, u, nrm, f = data[a]
-            new, cost[a] = _fit_attempt(ref, c, u, nrm, f, poses[a], prior, centre, sf)
+            new, cost[a], _ = _fit_attempt(ref, c, u, nrm, f, poses[a], prior, centre, sf)
             change = np.abs(new - poses[a])
             moved = np.maximum(moved, [np.hypot(*change[:2]), change[2]])
             poses[a] = new
         if sweep > 0 and moved[0] <= tolerance[0] and moved[1] <= tolerance[1]:
             break
+    if significance is not None and len(atts) > 1:
+        from scipy.stats import chi2
+
+        threshold = float(chi2.ppf(1.0 - float(significance), 3))
+        for i, a in enumerate(atts[1:], start=1):
+            still = poses[atts[i - 1]].copy()
+            ref = carve_model(evidence, poses, [b for b in atts if b != a], spacing=spacing)
+            if ref.polygon.is_empty:
+                continue
+            c, u, nrm, f = data[a]
+            new, fitted, at_rest = _fit_attempt(ref, c, u, nrm, f, still, prior, centre, sf)
+            if 2.0 * (at_rest - fitted) < threshold:
+                poses[a], cost[a] = still, at_rest
+            else:
+                poses[a], cost[a] = new, fitted
     model = carve_model(evidence, poses, atts, spacing=spacing)
     arr = np.array([poses[a] for a in atts])
     return MotionEstimate(atts, arr, model, np.array([cost[a] for a in atts]), sweeps)
