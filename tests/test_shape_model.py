@@ -180,16 +180,24 @@ def test_motion_within_the_goal(name):
 @pytest.mark.parametrize("name", ["square", "pentagon"])
 def test_an_object_that_never_moved_is_left_where_it_was(name):
     """No motion at all, 4 attempts of 30 noisy contacts: the fitted moves are the noise's, and the
-    test of each move keeps every attempt at the first one's pose, so the shape is the static carve's.
-    Without the test (significance None) the noise moves the object."""
+    test of each move (significance 0.01) keeps every attempt at the first one's pose, so the shape
+    is the static carve's.  Without it (the default) the noise moves the object."""
     shape = translate(SHAPES[name](), 0.6, 0.3)
     rng = np.random.default_rng(11)
     ev, _ = make_evidence(shape, 120, 60, rng, poses=np.zeros((4, 3)), corner_fraction=0.3, normal_noise=0.03)
-    est = estimate_motion(ev)
+    est = estimate_motion(ev, significance=0.01)
     assert np.all(est.poses == 0.0)
     assert area_error(est.model.polygon, shape) == pytest.approx(area_error(carve_model(ev).polygon, shape))
-    loose = estimate_motion(ev, significance=None)
+    loose = estimate_motion(ev)
     assert np.abs(loose.poses).max() > 1e-5
+
+
+@pytest.mark.parametrize("name", ["square", "triangle"])
+def test_the_test_of_each_move_keeps_real_pushes(name):
+    """Pushes of up to 4 mm and 0.03 rad an attempt, as in the goal test: the tested estimate finds them."""
+    shape, ev, est, position, heading = _motion_case(name, 1, 120)
+    tested = estimate_motion(ev, significance=0.01)
+    np.testing.assert_allclose(tested.poses, est.poses, atol=2e-4)
 
 
 def test_circle_motion_position_only():

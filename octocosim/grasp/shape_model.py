@@ -234,7 +234,7 @@ class MotionEstimate:
 
 def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sigma=(0.02, 0.02, 0.2),
                     sigma_free: float | None = None, tolerance=(2e-5, 2e-4), spacing: float = 2e-3,
-                    significance: float | None = 0.01) -> MotionEstimate:
+                    significance: float | None = None) -> MotionEstimate:
     """Joint estimate of the object's pose per attempt and its shape in its own frame.
 
     Unknowns: the pose ``g_a`` (SE(2)) of every attempt but the first
@@ -276,15 +276,15 @@ def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sig
     parameters; alternating keeps each step a 3-unknown problem and the
     shape exactly :func:`carve_model`'s.
 
-    Last, each attempt's move from the attempt before it is tested: fitted
-    again from the previous attempt's pose, against the model of all other
-    attempts, it must lower the cost by a likelihood ratio ``2 (cost at the
-    previous pose - cost)`` above the chi-squared quantile of 3 degrees of
-    freedom at `significance`; otherwise the attempt keeps the previous
-    attempt's pose.  A move the evidence cannot tell from its noise is then
-    not taken (on cuboid_30link's evidence every per-attempt move of 2-3 mm
-    and 0.01 rad was within two standard deviations, and taking them made the
-    shape worse than leaving the object where it was).
+    With `significance`, each attempt's move from the attempt before it is
+    then tested: fitted again from the previous attempt's pose, against the
+    model of all other attempts, it must lower the cost by a likelihood ratio
+    ``2 (cost at the previous pose - cost)`` above the chi-squared quantile of
+    3 degrees of freedom at that level; otherwise the attempt keeps the
+    previous attempt's pose.  A move the evidence cannot tell from its noise
+    is then not taken.  That helps where the object hardly moves and hurts
+    where it moves by a little each attempt (the README's measurements), so
+    it is off by default.
 
     Parameters
     ----------
@@ -302,7 +302,8 @@ def estimate_motion(evidence, initial_poses=None, iterations: int = 4, prior_sig
     spacing : float
         Spacing of the model's boundary samples (m).
     significance : float or None
-        Level of the test of each attempt's move (None: every fitted move is kept).
+        Level of the test of each attempt's move, e.g. 0.01 (None, the default: every fitted
+        move is kept).
 
     Returns
     -------
