@@ -41,3 +41,21 @@ def test_fewer_than_two_attempts_give_no_report():
     ev, _ = make_evidence(shape, 30, 10, np.random.default_rng(1))
     assert motion_report(SimpleNamespace(evidence=ev, attempt_of=[(1, 1)], true_poses=[(0.6, 0.3, 0.0)]),
                          radius=0.01) is None
+
+
+def test_the_motion_estimate_leaves_the_inverse_convex_hull_the_model(tmp_path):
+    """hull.motion gathers touch evidence, but with hull.method ich the model is still the inverse
+    convex hull: the same polygons as the run without the estimate (the evidence model, which the
+    run used to report in its place, differs from them)."""
+    from octocosim.run.scenario_run import simulate
+
+    from reference import SCENARIOS
+
+    short = {"sequence.positions": 1, "sequence.attempts_per_position": 2}
+    plain = simulate(SCENARIOS / "square_4link.yaml", short)
+    moving = simulate(SCENARIOS / "square_4link.yaml", {**short, "hull.motion": True})
+    assert plain.status == moving.status == "completed"
+    assert moving.area_errors == plain.area_errors
+    assert all(a["polygon"].equals(b["polygon"]) for a, b in zip(moving.models, plain.models))
+    assert moving.touch_models and moving.motion and "estimated" in moving.motion
+    assert not moving.touch_models[-1].polygon.equals(moving.models[-1]["polygon"])

@@ -28,7 +28,8 @@ class AttemptRecorder:
     true_initial : shapely.Polygon
         The object at its initial pose (for scoring only).
     evidence : octocosim.run.evidence_recorder.EvidenceRecorder, optional
-        The touch evidence, with ``hull.method: evidence``.
+        The touch evidence (with ``hull.method: evidence``, for the planner, or for the motion
+        estimate); the model is the evidence model only with ``hull.method: evidence``.
 
     Attributes
     ----------
@@ -44,7 +45,8 @@ class AttemptRecorder:
         those of the model held to the kept contacts' hull (:attr:`TouchModel.tight`:
         ``area_error_tight_initial``, ``area_error_tight_final``).
     touch_models : list of octocosim.grasp.touch_model.TouchModel
-        With ``hull.method: evidence``: the model after each attempt.
+        Where evidence is gathered: the evidence model after each attempt (the run's model with
+        ``hull.method: evidence``, the planner's otherwise).
     base : tuple
         The base pose the arm believes it has at the current position; set by the run.
     """
@@ -102,15 +104,23 @@ class AttemptRecorder:
                               "true_points": true_pts.tolist(), "contact_points": touched})
         final = scene.object_spec.polygon(obj_out[scene.object_layout.pose])
         entry = {"after_attempt": len(self.attempts), "position": position + 1, "t": t}
+        # The model is the one hull.method names.  Evidence is also gathered for the planner and the
+        # motion estimate; with the inverse convex hull as the method the evidence model is then
+        # kept for the planner only.
+        by_evidence = self.evidence is not None and scene.scenario.hull.method == "evidence"
+        if self.evidence is not None and not by_evidence:
+            model = self._touch_model()
+            if not model.polygon.is_empty:
+                self.touch_models.append(model)
         try:
             ich = self._inverse_hull()
         except OctocosimError as e:
             ich = None
-            if self.evidence is None:
+            if not by_evidence:
                 self.reconstructions.append({**entry, "error": str(e)})
                 return
             entry["ich_error"] = str(e)
-        if self.evidence is None:
+        if not by_evidence:
             entry.update(polygon=ich.polygon, origin=ich.origin.tolist(), a_exp=ich.a_exp)
         else:
             model = self._touch_model()
