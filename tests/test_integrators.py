@@ -92,16 +92,18 @@ def _rhs_evaluations(stepper) -> float:
     return float(np.frombuffer(data[-8:], dtype=float)[0])
 
 
-def test_a_rosenbrock_step_at_an_equilibrium_evaluates_one_right_hand_side_and_leaves_the_state():
+@pytest.mark.parametrize("method, stages", [(0.0, 6), (1.0, 4)], ids=["dopri5", "rosenbrock"])
+def test_a_step_at_an_equilibrium_evaluates_one_right_hand_side_and_leaves_the_state(method, stages):
     """x' = -k x + u held at u = k x: an equilibrium, as an object at rest with nothing touching it (every
-    calibration, every run until the first touch).  The state cannot move over the step, so the
-    Rosenbrock-W takes none of its stages and no Jacobian: one right-hand side a step, where the full
-    method takes four a step and more.  Off the equilibrium the full method runs, and its first stage
-    reuses that right-hand side (four a step as before).  The shortcut changes no result: square_4link's
-    and cuboid_30link's trajectory.csv were the same to the byte with and without it."""
+    calibration, every run until the first touch).  The state cannot move over the step, so either
+    integrator takes none of its stages: one right-hand side a step, where the full methods take six
+    (Dormand-Prince, first same as last) or four (Rosenbrock-W, and a Jacobian) a step and more.  Off
+    the equilibrium the full method runs; the Rosenbrock-W's first stage reuses that right-hand side.
+    The shortcut changes no result: square_4link's (with either integrator for the object) and
+    cuboid_30link's trajectory.csv were the same to the byte with and without it."""
     x0, k = 1e-6, 50.0
     u = k * x0                                   # -k x0 + u is exactly 0
-    with FmuStepper(build_fmu(_decay(), 2, "cs"), ["u"], ["y"], {"solver.method": 1.0}) as s:
+    with FmuStepper(build_fmu(_decay(), 2, "cs"), ["u"], ["y"], {"solver.method": method}) as s:
         start = _rhs_evaluations(s)
         s.u[:] = u
         for _ in range(50):
@@ -113,7 +115,7 @@ def test_a_rosenbrock_step_at_an_equilibrium_evaluates_one_right_hand_side_and_l
         for _ in range(50):
             y = s.step(1e-3)
         moving = _rhs_evaluations(s) - start - at_rest
-    assert moving >= 4 * 50
+    assert moving >= stages * 50
     assert float(y[0]) == pytest.approx(x0 * np.exp(-k * 0.05), rel=1e-5)
 
 

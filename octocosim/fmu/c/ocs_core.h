@@ -382,12 +382,40 @@ static const double ocs_dp_e[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920
                                    -1.0 / 40};
 
 /* one communication step of Dormand-Prince 5(4) */
+/* An equilibrium: f(x) = 0 at every component, and the inputs are held over the communication
+ * step, so every stage of either method would be zero, every step accepted with a zero error, and
+ * the state would stay where it is.  Only the step-size control is run (error 0: the largest
+ * growth, 5), so that the next step starts with the step size the full method would have left.
+ * Returns 1 if it advanced the instance to t0 + H, 0 if f is not zero (or the step count ran out:
+ * the full method then reports it). */
+static int ocs_rest_step(ocs_inst *c, const double *f, double t0, double H) {
+    const double hmax = c->d.solver[2], t_end = t0 + H;
+    double t = t0, h = c->d.h_next > 0 ? c->d.h_next : H, hs;
+    int i, last, n = 0;
+    for (i = 0; i < OCS_NX; i++)
+        if (f[i] != 0.0) return 0;
+    while (t < t_end) {
+        if (++n > OCS_MAX_STEPS) return 0;
+        if (hmax > 0 && h > hmax) h = hmax;
+        last = t + h >= t_end - 1e-13 * fabs(t_end) - 1e-300;
+        hs = last ? t_end - t : h;
+        t = last ? t_end : t + hs;
+        c->d.n_steps += 1;
+        h = (last && hs < h) ? fmax(h, hs * 5.0) : hs * 5.0;
+    }
+    c->d.h_next = h;
+    c->d.time = t_end;
+    ocs_invalidate(c);
+    return 1;
+}
+
 static int ocs_dopri5(ocs_inst *c, double t0, double H) {
     const double rtol = c->d.solver[0], atol = c->d.solver[1], hmax = c->d.solver[2];
     const double t_end = t0 + H;
     double t = t0, h, err, fac;
     int i, s, j, last, n = 0;
     if (ocs_update_nominal(c) || ocs_rhs_at(c, c->d.x, c->k[0])) return OCS_ERROR;
+    if (ocs_rest_step(c, c->k[0], t0, H)) return OCS_OK;
     h = c->d.h_next > 0 ? c->d.h_next : H;
     while (t < t_end) {
         if (++n > OCS_MAX_STEPS) {
@@ -545,38 +573,14 @@ static int ocs_rosenbrock_w(ocs_inst *c, double t0, double H) {
     const double t_end = t0 + H;
     double t = t0, h, err, fac, hs;
     double *g = c->xn; /* h J sum_j g_ij k_j, then the new state */
-    int i, s, j, last, n = 0, have_f0, rest = 1;
+    int i, s, j, last, n = 0, have_f0;
     h = c->d.h_next > 0 ? c->d.h_next : H;
     if (ocs_update_nominal(c)) return OCS_ERROR;
     /* f at the state, as the first stage forms it (x + 0); it is that stage's right-hand side too */
     for (i = 0; i < OCS_NX; i++) c->xs[i] = c->d.x[i] + 0.0;
     if (ocs_rhs_at(c, c->xs, c->f0)) return OCS_ERROR;
     have_f0 = 1;
-    for (i = 0; i < OCS_NX && rest; i++) rest = c->f0[i] == 0.0;
-    if (rest) {
-        /* An equilibrium (an object at rest, nothing touching it): the inputs are held over the
-         * communication step, so every stage below would be zero, every step accepted with a zero
-         * error, and the state would stay where it is.  Only the step-size control is run, so
-         * that the next step starts with the step size the full method would have left. */
-        while (t < t_end) {
-            if (++n > OCS_MAX_STEPS) break; /* the full method reports it */
-            if (hmax > 0 && h > hmax) h = hmax;
-            last = t + h >= t_end - 1e-13 * fabs(t_end) - 1e-300;
-            hs = last ? t_end - t : h;
-            t = last ? t_end : t + hs;
-            c->d.n_steps += 1;
-            h = (last && hs < h) ? fmax(h, hs * 5.0) : hs * 5.0;
-        }
-        if (t >= t_end) {
-            c->d.h_next = h;
-            c->d.time = t_end;
-            ocs_invalidate(c);
-            return OCS_OK;
-        }
-        t = t0;
-        n = 0;
-        h = c->d.h_next > 0 ? c->d.h_next : H;
-    }
+    if (ocs_rest_step(c, c->f0, t0, H)) return OCS_OK;
     if (ocs_jacobian(c, c->d.x)) return OCS_ERROR;
     while (t < t_end) {
         if (++n > OCS_MAX_STEPS) {
