@@ -86,9 +86,10 @@ def fmus(fmu_models):
 
 @pytest.fixture(scope="session")
 def tiny_square_results(tmp_path_factory) -> Path:
-    """Results directory of square_4link shortened to one attempt at each of two positions (direct mode)."""
+    """Results directory of square_4link shortened to one attempt at each of two positions, with the
+    motion estimate (``hull.motion``: it leaves the model the inverse convex hull)."""
     from octocosim.results.directory import run_scenario
 
     out = tmp_path_factory.mktemp("tiny_square")
-    run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False, overrides=dict(TINY_SQUARE))
+    run_scenario(SCENARIOS / "square_4link.yaml", out, progress=False, overrides={**TINY_SQUARE, "hull.motion": True})
     return out

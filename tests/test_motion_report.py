@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import shapely
 from shapely.affinity import affine_transform, translate
 from shapely.geometry import Point
 from synthetic_evidence import SHAPES, accumulating_pushes, make_evidence
@@ -34,6 +35,13 @@ def test_the_report_gives_the_true_displacement_and_an_estimate_within_1_mm_and_
                                                    m[0], m[1]]).coords[0]) - c0 for m in motion]
     assert np.allclose(true[:, :2], moved, atol=2e-4)   # the reference point is the model's centroid, not c0
     assert rep["position_error_max_m"] < 1e-3 and rep["heading_error_max_rad"] < 0.01
+    # the shape in the object's frame (the first attempt's), point by point with its uncertainty: each
+    # point within its uncertainty (and the estimate's millimetre) of the true outline, by shapely
+    b, u = np.array(rep["boundary"]), np.array(rep["boundary_uncertainty_m"])
+    assert len(b) == len(u) > 50 and np.all(u > 0)
+    gap = shapely.distance(shape.boundary, shapely.points(b))
+    assert np.all(gap <= u + 1e-3)
+    assert np.median(u) < 0.01                          # 120 contacts round a 0.1 m object
 
 
 def test_fewer_than_two_attempts_give_no_report():

@@ -11,6 +11,9 @@ reads back:
   as small multiples (Figure 13);
 * ``displacement.png`` -- how far the object was pushed, over time
   (Figure 14);
+* ``motion.png`` -- with ``hull.motion``: the object's displacement and turn
+  per attempt estimated from the touch evidence beside the truth, and the
+  estimated shape in the object's frame coloured by its boundary uncertainty;
 * ``area_error.png`` -- the area error after each attempt, against the
   object's initial and final poses.
 
@@ -28,10 +31,11 @@ import numpy as np
 from ..files.atomic import save_figure
 from .reader import Results, load_results, moved_polygon
 
-__all__ = ["FIGURES", "plot_end_configurations", "plot_reconstruction_steps", "plot_displacement",
+__all__ = ["FIGURES", "plot_end_configurations", "plot_reconstruction_steps", "plot_displacement", "plot_motion",
            "plot_area_error", "make_figures"]
 
-FIGURES = ("end_configurations.png", "reconstruction_steps.png", "displacement.png", "area_error.png")
+FIGURES = ("end_configurations.png", "reconstruction_steps.png", "displacement.png", "area_error.png",
+           "motion.png")
 
 
 # -- drawing helpers -----------------------------------------------------------------------------
@@ -301,6 +305,67 @@ def plot_area_error(r: Results, path) -> Path:
     return save_figure(fig, path)
 
 
+def plot_motion(r: Results, path) -> Path:
+    """The object's motion per attempt, estimated beside true, and the shape with its uncertainty.
+
+    Parameters
+    ----------
+    r : Results
+        A results directory whose ``summary.json`` has a ``motion`` report (``hull.motion``).
+    path : path-like
+        The PNG.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> ring = [[0.1 * np.cos(a), 0.1 * np.sin(a)] for a in np.linspace(0, 6.2, 40)]
+    >>> m = {"attempts": [[1, 1], [1, 2]], "estimated": [[0, 0, 0], [1e-3, 0, 0.01]],
+    ...      "true": [[0, 0, 0], [1.2e-3, 1e-4, 0.012]], "boundary": ring,
+    ...      "boundary_uncertainty_m": list(np.linspace(1e-4, 5e-3, 40))}
+    >>> plot_motion(Results(summary={"motion": m}), Path(tempfile.mkdtemp()) / "motion.png").suffix
+    '.png'
+    """
+    plt = _plt()
+    m = r.summary["motion"]
+    est, true = np.asarray(m["estimated"], float), np.asarray(m["true"], float)
+    k = np.arange(1, len(est) + 1)
+    labels = [f"{a[0]}.{a[1]}" for a in m.get("attempts", [])] or [str(i) for i in k]
+    fig, axes = plt.subplots(1, 3, figsize=(14.0, 4.2))
+    ax = axes[0]
+    for j, (name, colour) in enumerate((("dx", "C0"), ("dy", "C1"))):
+        ax.plot(k, 1e3 * est[:, j], "o-", color=colour, label=f"{name} estimated")
+        ax.plot(k, 1e3 * true[:, j], "s--", color=colour, mfc="none", label=f"{name} true")
+    ax.set_ylabel("displacement of the model's centroid (mm)")
+    ax = axes[1]
+    ax.plot(k, est[:, 2], "o-", color="C2", label="estimated")
+    ax.plot(k, true[:, 2], "s--", color="C2", mfc="none", label="true")
+    ax.set_ylabel("heading change (rad)")
+    for ax, title in zip(axes[:2], ("position", "heading")):
+        ax.set_xticks(k)
+        ax.set_xticklabels(labels)
+        ax.set_xlabel("attempt (position.attempt)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title(f"Object {title} since the first attempt", fontsize=10)
+    ax = axes[2]
+    b = np.asarray(m.get("boundary", []), float).reshape(-1, 2)
+    u = np.asarray(m.get("boundary_uncertainty_m", []), float)
+    if r.truth is not None:
+        _outline(ax, r.truth, color="0.5", lw=2.0, label="true object, initial pose")
+    if len(b):
+        ring = np.vstack([b, b[:1]])
+        ax.plot(ring[:, 0], ring[:, 1], color="k", lw=0.6)
+        sc = ax.scatter(b[:, 0], b[:, 1], c=1e3 * u, s=10, cmap="viridis", zorder=3)
+        fig.colorbar(sc, ax=ax, label="boundary uncertainty (mm)")
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_title("Shape in the object's frame (first attempt)", fontsize=10)
+    if r.truth is not None:
+        ax.legend(fontsize=8, loc="best")
+    fig.suptitle("Motion estimated from touch alone" + (f" - {r.name}" if r.name else ""), fontsize=11)
+    return save_figure(fig, path)
+
+
 def make_figures(directory) -> list[Path]:
     """Draw every picture of a results directory from its files; returns the paths written.
 
@@ -327,4 +392,6 @@ def make_figures(directory) -> list[Path]:
         made.append(plot_displacement(r, d / FIGURES[2]))
     if r.area_errors():
         made.append(plot_area_error(r, d / FIGURES[3]))
+    if (r.summary.get("motion") or {}).get("estimated"):
+        made.append(plot_motion(r, d / FIGURES[4]))
     return made

@@ -54,8 +54,11 @@ def motion_report(recorder, radius: float, true_shape=None) -> dict | None:
         ``attempts`` ((position, attempt), 1-based), ``estimated`` and ``true``
         (per attempt: dx, dy in m of the model's centroid, and the heading change
         in rad, since the first attempt), ``position_error_max_m``,
-        ``heading_error_max_rad`` and ``iterations``; None with fewer than two attempts
-        or no model.
+        ``heading_error_max_rad``, ``iterations``, and the estimated shape in the object's
+        frame (the world frame of the first attempt): ``boundary`` (points along its outline,
+        m) and ``boundary_uncertainty_m`` (per point, how far it is from a contact that shows
+        the boundary there, plus that contact's uncertainty); None with fewer than two
+        attempts or no model.
 
     Examples
     --------
@@ -91,4 +94,6 @@ def motion_report(recorder, radius: float, true_shape=None) -> dict | None:
             "estimated": e.round(6).tolist(), "true": t.round(6).tolist(),
             "position_error_max_m": float(np.max(np.hypot(*(e[:, :2] - t[:, :2]).T))),
             "heading_error_max_rad": float(np.max(np.abs(e[:, 2] - t[:, 2]))),
-            "iterations": int(est.iterations)}
+            "iterations": int(est.iterations),
+            "boundary": np.round(est.model.boundary, 6).tolist(),
+            "boundary_uncertainty_m": np.round(est.model.uncertainty, 6).tolist()}
