@@ -36,7 +36,7 @@ def test_a_cached_calibration_is_the_calibration_made_afresh_where_the_object_li
 
 
 @pytest.mark.parametrize("changes", [
-    {"detection.margin": 4.0}, {"detection.floor": 2e-4}, {"controller.tip_stiffness": 3.0},
+    {"sequence.joint_speed": 0.05}, {"sequence.torque_budget": 0.3}, {"controller.tip_stiffness": 3.0},
     {"sequence.tip_speed": 0.01}, {"sequence.ramp_time": 0.5}, {"simulation.step": 5e-4},
     {"simulation.fmi_version": 3}, {"detection.method": "momentum_observer"},
     {"arm": str(MODELS / "arm_30link.yaml")},
@@ -46,6 +46,16 @@ def test_a_cached_calibration_is_the_calibration_made_afresh_where_the_object_li
 ], ids=lambda c: next(iter(c)))
 def test_the_key_changes_with_what_the_calibration_reads(changes):
     assert calibration_key(_scene(**changes)) != calibration_key(_scene())
+
+
+def test_the_margin_and_the_floor_make_the_thresholds_from_the_cached_errors():
+    base = calibrate(_scene(), cache=True)
+    other = calibrate(_scene(**{"detection.margin": 4.0, "detection.floor": 2e-4}), cache=True)
+    assert other.cached
+    np.testing.assert_array_equal(other.free_motion_error, base.free_motion_error)
+    np.testing.assert_array_equal(other.thresholds, 4.0 * base.free_motion_error + 2e-4)
+    np.testing.assert_array_equal(other.thresholds,
+                                  calibrate(_scene(**{"detection.margin": 4.0, "detection.floor": 2e-4})).thresholds)
 
 
 def test_a_calibration_is_shared_by_every_time_limit_it_finishes_within_and_a_cut_one_by_its_own():
@@ -72,7 +82,7 @@ def test_a_damaged_entry_is_calibrated_again_and_a_replaced_controller_is_never_
 
     from octocosim.native.build_cache import cache_dir
 
-    scene = _scene(**{"detection.margin": 3.25})    # a key of this test's own
+    scene = _scene(**{"detection.observer_gain": 101.0})    # a key of this test's own
     a = calibrate(scene, cache=True)
     entry = cache_dir() / "calibration" / calibration_key(scene)
     data = json.loads((entry / "calibration.json").read_text())

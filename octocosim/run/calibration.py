@@ -38,12 +38,14 @@ __all__ = ["Calibration", "calibrate", "calibration_key"]
 
 #: Scenario fields a calibration does not read: names, the object's placement, the model and the grasp,
 #: the base positions after the first and the attempts per position (the calibration sweeps each joint
-#: once, in one attempt) and the trajectory's sampling (it records none).  The base pose is read: the
-#: controller's model of the arm stands there, and its arithmetic differs in the last digits.
+#: once, in one attempt), the trajectory's sampling (it records none), and the margin and floor (the
+#: cache keeps the free-motion errors; the thresholds are made from them with the run's own).  The base
+#: pose is read: the controller's model of the arm stands there, and its arithmetic differs in the last
+#: digits.
 _NOT_READ = {"name": None, "description": None, "object_pose": None, "hull": None,
              "grasp": None, "sequence": ("positions", "attempts_per_position", "position_angle", "planner",
                                              "converge", "replans"),
-             "simulation": ("record_every",)}
+             "simulation": ("record_every",), "detection": ("margin", "floor")}
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,7 @@ def calibration_key(scene, limited: bool = False) -> str:
     >>> key = calibration_key(Scene(sc))
     >>> key == calibration_key(Scene(sc.with_changes(object_pose=[0.2, 0.3, 1.0], **{"hull.method": "ich"})))
     True
-    >>> key == calibration_key(Scene(sc.with_changes(**{"detection.margin": 4.0})))
+    >>> key == calibration_key(Scene(sc.with_changes(**{"controller.tip_stiffness": 3.0})))
     False
     """
     from ..native.build_cache import content_hash
