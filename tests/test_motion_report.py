@@ -52,17 +52,19 @@ def test_fewer_than_two_attempts_give_no_report():
 
 
 def test_the_motion_estimate_leaves_the_inverse_convex_hull_the_model(tmp_path):
-    """hull.motion gathers touch evidence, but with hull.method ich the model is still the inverse
-    convex hull: the same polygons as the run without the estimate (the evidence model, which the
-    run used to report in its place, differs from them)."""
+    """hull.motion gathers touch evidence, but with hull.method ich the run is the run without it: the
+    same second base pose (placed clear of the inverse convex hull, not of the evidence model's reach)
+    and the same polygons (the evidence model, which the run used to report in their place, differs
+    from them)."""
     from octocosim.run.scenario_run import simulate
 
     from reference import SCENARIOS
 
-    short = {"sequence.positions": 1, "sequence.attempts_per_position": 2}
+    short = {"sequence.positions": 2, "sequence.attempts_per_position": 1}   # the base moves once
     plain = simulate(SCENARIOS / "square_4link.yaml", short)
     moving = simulate(SCENARIOS / "square_4link.yaml", {**short, "hull.motion": True})
     assert plain.status == moving.status == "completed"
+    assert moving.base_poses == plain.base_poses
     assert moving.area_errors == plain.area_errors
     assert all(a["polygon"].equals(b["polygon"]) for a, b in zip(moving.models, plain.models))
     assert moving.touch_models and moving.motion and "estimated" in moving.motion

@@ -226,8 +226,11 @@ class ScenarioRun:
             if plan is None:
                 model = self._attempts.latest_model()
                 estimate = (model.centroid.x, model.centroid.y) if model is not None else tuple(sc.object_pose[:2])
-                # keep the straight arm clear of everywhere the object may still be
-                touch = self._attempts.touch_models[-1] if self._attempts.touch_models else None
+                # keep the straight arm clear of everywhere the object may still be: by the evidence
+                # model's reach where it is the method (evidence gathered only for the motion
+                # estimate must not change the paper's run)
+                touch = (self._attempts.touch_models[-1] if self._attempts.touch_models
+                         and sc.hull.method == "evidence" else None)
                 clear_of = touch.upper if touch is not None and touch.upper is not None else model
                 base, true_base = next_base_pose(sc.sequence, sc.base_pose, position, clear_of, estimate,
                                                  *arm_reach(self.scene.arm))
