@@ -62,7 +62,8 @@
 # over-covers about 3 % of the area.  Only the end configurations choose the hull's origin.
 #
 # Status (FMI 2 co-simulation, 1068 s simulated after a 600 s free-motion calibration, in
-# about 145 s on this 2-core machine): area error after attempts 1-6
+# about 76 s on this 2-core machine; 85 s the same day before an object at rest cost one model
+# evaluation a period, 145 s on a slower day): area error after attempts 1-6
 # 9.9, 8.3, 6.3, 6.4, 1.9, 1.8 % (paper: 19.9 % after position 1, 9 % at the third attempt,
 # 4 % at the end), object displaced at most 0.8 mm and turned by 0.027 rad; 177 contacts
 # detected, 176 of them true.  What is left is about even between over- and under-coverage
