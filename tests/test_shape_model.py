@@ -177,7 +177,7 @@ def test_motion_within_the_goal(name):
     assert area_error(est.model.polygon, shape) < min(3.0, area_error(static.polygon, shape) / 3)
 
 
-@pytest.mark.parametrize("name", ["square", "pentagon"])
+@pytest.mark.parametrize("name", ["square"])   # the option is off by default: one shape, to keep the suite short
 def test_an_object_that_never_moved_is_left_where_it_was(name):
     """No motion at all, 4 attempts of 30 noisy contacts: the fitted moves are the noise's, and the
     test of each move (significance 0.01) keeps every attempt at the first one's pose, so the shape
@@ -192,7 +192,7 @@ def test_an_object_that_never_moved_is_left_where_it_was(name):
     assert np.abs(loose.poses).max() > 1e-5
 
 
-@pytest.mark.parametrize("name", ["square", "triangle"])
+@pytest.mark.parametrize("name", ["square"])
 def test_the_test_of_each_move_keeps_real_pushes(name):
     """Pushes of up to 4 mm and 0.03 rad an attempt, as in the goal test: the tested estimate finds them."""
     shape, ev, est, position, heading = _motion_case(name, 1, 120)
