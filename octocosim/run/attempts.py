@@ -108,10 +108,9 @@ class AttemptRecorder:
         # motion estimate; with the inverse convex hull as the method the evidence model is then
         # kept for the planner only.
         by_evidence = self.evidence is not None and scene.scenario.hull.method == "evidence"
-        if self.evidence is not None and not by_evidence:
-            model = self._touch_model()
-            if not model.polygon.is_empty:
-                self.touch_models.append(model)
+        model = self._touch_model() if self.evidence is not None else None
+        if model is not None and not model.polygon.is_empty:
+            self.touch_models.append(model)
         try:
             ich = self._inverse_hull()
         except OctocosimError as e:
@@ -123,11 +122,9 @@ class AttemptRecorder:
         if not by_evidence:
             entry.update(polygon=ich.polygon, origin=ich.origin.tolist(), a_exp=ich.a_exp)
         else:
-            model = self._touch_model()
             if model.polygon.is_empty:
                 self.reconstructions.append({**entry, "error": "no contact localised yet"})
                 return
-            self.touch_models.append(model)
             entry.update(polygon=model.polygon, contacts=len(model.contacts), dropped=len(model.dropped))
             tight = model.tight
             if tight is not None and tight.geom_type == "Polygon" and tight.area > 0:

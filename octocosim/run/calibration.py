@@ -69,6 +69,30 @@ class Calibration:
     joints_reached: int
     cached: bool = False
 
+    @classmethod
+    def from_errors(cls, detection, free_motion_error, joints_reached: int, cached: bool = False):
+        """``margin`` times each joint's free-motion error plus ``floor``, for `detection`'s settings.
+
+        Parameters
+        ----------
+        detection : octocosim.files.scenario.DetectionConfig
+            The scenario's ``detection`` section (its ``margin`` and ``floor``).
+        free_motion_error : array_like, shape (n,)
+            The largest free-motion error per joint.
+        joints_reached : int
+            How many joints' sweeps the calibration saw.
+        cached : bool
+            Taken from the build cache.
+
+        Examples
+        --------
+        >>> from types import SimpleNamespace
+        >>> Calibration.from_errors(SimpleNamespace(margin=3.0, floor=1e-4), [1e-5, 0.0], 2).thresholds.tolist()
+        [0.00013000000000000002, 0.0001]
+        """
+        worst = np.asarray(free_motion_error, dtype=float)
+        return cls(detection.margin * worst + detection.floor, worst, int(joints_reached), cached)
+
 
 def _source_digest() -> str:
     """A hash of octocosim's own Python and C sources: a changed algorithm is a changed calibration."""
@@ -155,7 +179,7 @@ def calibrate(scene, make_controller=None, progress: bool = False, cache: bool =
         return Calibration(np.full(n, float(d.threshold)), np.zeros(0), n)
     if cache and make_controller is None:
         return _cached(scene, progress)
-    return _calibrate(scene, make_controller, progress)
+    return _calibrate(scene, make_controller, progress)[0]
 
 
 def _cached(scene, progress: bool) -> Calibration:
@@ -170,7 +194,7 @@ def _cached(scene, progress: bool) -> Calibration:
             data = json.loads((entry / "calibration.json").read_text())
             if entry == cut or (data["finished_at"] is not None and data["finished_at"] <= limit):
                 return _from_entry(scene, entry, data, progress)
-    cal, t_end, was_cut = _calibrate(scene, None, progress, timed=True)
+    cal, t_end, was_cut = _calibrate(scene, None, progress)
 
     def store(directory):
         from ..files.atomic import write_json_atomic
@@ -189,15 +213,15 @@ def _from_entry(scene, entry, data, progress: bool) -> Calibration:
         from ..errors import BuildCacheError
 
         raise BuildCacheError(f"{entry / 'calibration.json'}: {worst.size} free-motion errors for {scene.n} joints")
-    d = scene.scenario.detection
     if progress:
         import sys
 
         print(f"calibration: taken from the build cache ({entry})", file=sys.stderr, flush=True)
-    return Calibration(d.margin * worst + d.floor, worst, int(data["joints_reached"]), cached=True)
+    return Calibration.from_errors(scene.scenario.detection, worst, data["joints_reached"], cached=True)
 
 
-def _calibrate(scene, make_controller, progress: bool, timed: bool = False):
+def _calibrate(scene, make_controller, progress: bool):
+    """The calibration simulated, with the time it ended and whether its time limit cut it short."""
     sc = scene.scenario
     d = sc.detection
     n = scene.n
@@ -222,5 +246,4 @@ def _calibrate(scene, make_controller, progress: bool, timed: bool = False):
         t_end = float(sim.t)
     finally:
         scene.free(sim)
-    cal = Calibration(d.margin * worst.worst + d.floor, worst.worst, worst.reached + 1)
-    return (cal, t_end, cut) if timed else cal
+    return Calibration.from_errors(d, worst.worst, worst.reached + 1), t_end, cut

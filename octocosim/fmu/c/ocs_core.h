@@ -381,7 +381,6 @@ static const double ocs_dp_a[7][6] = {
 static const double ocs_dp_e[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
                                    -1.0 / 40};
 
-/* one communication step of Dormand-Prince 5(4) */
 /* An equilibrium: f(x) = 0 at every component, and the inputs are held over the communication
  * step, so every stage of either method would be zero, every step accepted with a zero error, and
  * the state would stay where it is.  Only the step-size control is run (error 0: the largest
@@ -409,6 +408,7 @@ static int ocs_rest_step(ocs_inst *c, const double *f, double t0, double H) {
     return 1;
 }
 
+/* one communication step of Dormand-Prince 5(4) */
 static int ocs_dopri5(ocs_inst *c, double t0, double H) {
     const double rtol = c->d.solver[0], atol = c->d.solver[1], hmax = c->d.solver[2];
     const double t_end = t0 + H;
