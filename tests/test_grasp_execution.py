@@ -104,6 +104,33 @@ def test_a_wrap_off_the_papers_placement_holds_the_disc_still(tmp_path):
     assert 2 <= h.object_freedoms <= 3
 
 
+# the square where the placement study's 30-link run (seed 2031, evidence model, fixed schedule) left it
+SQUARE_2031_POSE = (0.70367, 0.08552, 1.02516)
+
+
+@pytest.mark.parametrize("friction", [0.5, 1.0], ids=["preload within half the cone", "preload on the whole cone"])
+def test_a_squeeze_that_needs_the_friction_cones_edge_turns_the_object(friction):
+    """The true square's wrap here touches three faces; any internal squeeze of its contacts needs 0.79 of their
+    friction.  At the cone's edge the contacts slide (friction is regularised), and the squeeze turned the square
+    through the settle: the grasp let go at 0.59 N of a predicted 4.26 N.  Within half the cone (the default) no
+    squeeze fits, the preload is left out, and the square is at rest when the push begins."""
+    path = MODELS / "square_200g.yaml"
+    scene = _scene("cuboid_30link.yaml", object=str(path), object_pose=list(SQUARE_2031_POSE))
+    settings = resolve_grasp_settings(scene).model_copy(update={"preload_friction": friction})
+    truth = scene.object_spec.polygon(SQUARE_2031_POSE)
+    plan = _plan(scene, "truth", truth, truth, float(scene.object_spec.contact.mu), settings, [math.pi / 2])
+    assert plan.success and len(plan.contact_links) >= 3
+    run = trial_settings(scene, settings, plan)
+    h = hold_test(scene, plan.q_reference, SQUARE_2031_POSE, math.pi / 2, 0.01, 0.002, run, q_pre=plan.q_pre,
+                  preload=plan.preload, polygon=plan.polygon)
+    if friction < 1.0:
+        assert not np.any(plan.preload)
+        assert h.drift_rate < 0.01 and h.grip_turn < 0.02
+    else:   # the old default: a squeeze of 0.3 of the largest, on cones used to their edge
+        assert np.max(np.abs(plan.preload)) > 0.1
+        assert h.drift_rate > 0.02
+
+
 def test_grasp_cli_refuses_a_run_without_a_model(tmp_path, capsys):
     (tmp_path / "summary.json").write_text(json.dumps({"scenario": "square_4link", "status": "failed"}))
     assert main(["grasp", str(SCENARIOS / "square_4link.yaml"), "--run", str(tmp_path), "-q"]) == 2

@@ -163,6 +163,33 @@ def test_squeeze():
     assert GraspWrenchSet.force_limited(ring(6)[:2], 2.0).max_squeeze().scale == 0.0
 
 
+@pytest.mark.parametrize("tilt, friction, fits", [(0.1, 1.0, True), (0.1, 0.5, True), (0.2, 1.0, True),
+                                                  (0.2, 0.5, False), (0.35, 1.0, False)])
+def test_squeeze_within_a_fraction_of_the_friction_cone(tilt, friction, fits):
+    """Two contacts across a body, one normal tilted by `tilt` (tangent over normal) from opposite: the
+    squeeze needs that much friction at the tilted contact, and none at the other (mu = 0.3)."""
+    cs = [Contact(1, (-R, 0.0), (1.0, 0.0), 0.3), Contact(1, (R, 0.0), (-1.0, tilt), 0.3)]
+    sq = GraspWrenchSet.force_limited(cs, 2.0).max_squeeze(friction=friction)
+    assert (sq.scale > 1e-6) == fits
+    if not fits:
+        assert not np.any(sq.forces) and not np.any(sq.torques)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.floats(0, 2 * np.pi), min_size=3, max_size=6), st.lists(st.floats(-0.3, 0.3), min_size=6,
+       max_size=6), st.floats(0.1, 0.8), st.floats(0.05, 1.0))
+def test_squeeze_forces_balance_and_stay_inside_the_narrowed_cones(angles, tilts, mu, friction):
+    cs = [Contact(1, c.point, c.normal + t * np.array([-c.normal[1], c.normal[0]]), mu)
+          for c, t in zip(ring(len(angles), mu, angles), tilts)]
+    W = GraspWrenchSet.force_limited(cs, 1.0, length=R)
+    sq = W.max_squeeze(friction=friction)
+    assert sq.scale <= W.max_squeeze().scale + 1e-9   # a narrower cone can only squeeze less
+    assert np.allclose(W.wrench(sq.forces), 0.0, atol=1e-8)
+    for c, f in zip(cs, sq.forces):
+        fn, ft = f @ c.normal, f @ np.array([-c.normal[1], c.normal[0]])
+        assert fn >= sq.scale - 1e-8 and abs(ft) <= friction * mu * fn + 1e-8
+
+
 # ---- the arm's torque limits ----
 
 def test_arm_analytic_tip_force():

@@ -305,6 +305,10 @@ class GraspConfig(_Strict):
                             "their clearance and squeeze at 1 cm/s)")
     preload: float = Field(0.3, ge=0.0, le=0.9, description="internal squeeze ramped in while settling, as the "
                            "fraction of the largest one the torque limits allow on the planned contacts")
+    preload_friction: float = Field(
+        0.5, gt=0.0, le=1.0, description="the preload's internal forces use at most this fraction of each planned "
+                                         "contact's friction cone (no preload where none fits): a squeeze at the "
+                                         "cone's edge slides the object by itself")
     settle_time: PositiveFloat = Field(1.0, le=100.0, description="hold of the grasp before the disturbance, s")
     hold_frequency: PositiveFloat = Field(25.0, le=200.0, description="natural frequency of every joint's "
                                           "impedance while grasping, rad/s")

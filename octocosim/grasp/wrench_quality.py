@@ -60,7 +60,7 @@ References: C. Ferrari and J. Canny, "Planning optimal grasps", ICRA 1992
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import linprog
@@ -470,18 +470,37 @@ class GraspWrenchSet:
             checked.append(nu)
             pts.append(w)
 
-    def max_squeeze(self) -> Disturbance:
+    def max_squeeze(self, friction: float = 1.0) -> Disturbance:
         """Largest preload ``t`` on every contact's normal force with zero net object wrench.
 
         The arm can then squeeze the object with ``t`` per contact (within the
         torque limits) without pushing it anywhere.
+
+        Parameters
+        ----------
+        friction : float
+            Fraction of each contact's friction the internal forces may use, in ``(0, 1]``: at the
+            cone's edge a squeeze holds the object only on the verge of sliding.  Where none fits
+            in the narrower cones, ``0`` and no forces.
 
         Examples
         --------
         >>> cs = [Contact(1, (1, 0), (-1, 0)), Contact(1, (-1, 0), (1, 0))]
         >>> round(GraspWrenchSet.force_limited(cs, [1.0, 3.0]).max_squeeze().scale, 6)
         1.0
+        >>> cs = [Contact(1, (-1, 0), (1, 0), mu=0.3), Contact(1, (1, 0), (-1, 0.2), mu=0.3)]  # needs mu 0.2
+        >>> W = GraspWrenchSet.force_limited(cs, 1.0)
+        >>> W.max_squeeze().scale > 0.9, W.max_squeeze(friction=0.5).scale
+        (True, 0.0)
         """
+        if not 0.0 < friction <= 1.0:
+            raise ValueError(f"friction must be in (0, 1], got {friction}")
+        if friction < 1.0:
+            narrow = [replace(c, mu=c.mu * friction) for c in self.contacts]
+            sq = GraspWrenchSet(narrow, self.limit_matrix, self.limits, self.reference, self.length,
+                                self.cap).max_squeeze()
+            # at t = 0 the LP may still return an internal force on some of the contacts
+            return sq if sq.scale > 1e-9 else Disturbance(0.0, 0 * sq.forces, 0 * sq.torques, sq.status)
         m, ne = len(self.contacts), self.G.shape[1]
         if m == 0:
             return Disturbance(0.0, np.zeros((0, 2)), np.zeros(len(self.limits)), "no contacts")

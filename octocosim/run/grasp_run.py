@@ -65,7 +65,8 @@ class PlannedGrasp:
         a link through the object.
     preload : ndarray, shape (n,) or None
         Joint torques of the squeeze: ``grasp.preload`` times the largest internal squeeze of the
-        contacts on the shape planned on, N.m.
+        contacts on the shape planned on within ``grasp.preload_friction`` of their friction cones
+        (zeros where none fits), N.m.
     holds : list of octocosim.run.grasp_trial.HoldResult
         The disturbance tests, one per direction.
     success : bool
@@ -248,7 +249,8 @@ def _plan(scene, name, polygon, truth, mu, settings, directions) -> PlannedGrasp
     preload = None
     if settings.preload > 0 and plan.model.contacts:
         # the arm knows the shape it planned on, not the truth: the squeeze is that shape's
-        preload = settings.preload * plan.model.wrench_set.max_squeeze().torques
+        squeeze = plan.model.wrench_set.max_squeeze(friction=settings.preload_friction)
+        preload = settings.preload * squeeze.torques
     return PlannedGrasp(name, polygon, plan.q, inner.q, float(plan.quality), float(on_truth.epsilon),
                         plan.model.contact_links, predicted, pre, _path_clearance(arm, truth, inner.q if pre is None
                                                                                   else pre, scene.radius),
