@@ -124,14 +124,18 @@ def closed_form_epsilon(W, f):
 @given(st.lists(st.floats(0, 2 * np.pi), min_size=3, max_size=6), st.floats(0.1, 0.8))
 @example(angles=[0.0, 3.0, 3.0, 1e-05], mu=0.75)
 @example(angles=[3.971822082429291, 3.971822082429291, 2.147559587532021, 3.415974892809603], mu=0.7972988330830396)
+@example(angles=[0.0, 3.0, 1.192092896e-07], mu=0.5)
 def test_epsilon_matches_closed_form_support(angles, mu):
     f = 1.0
     W = GraspWrenchSet.force_limited(ring(len(angles), mu, angles), f, length=R)
     eps = W.epsilon()
     assert eps.converged
     # the first example: two contacts at one point give two facets 1e-6 apart in normal, which the
-    # refinement once took for one and stopped 2.1e-6 (1.6e-6 relative) short
-    assert eps.epsilon == pytest.approx(closed_form_epsilon(W, f), rel=1e-9, abs=1e-9)
+    # refinement once took for one and stopped 2.1e-6 (1.6e-6 relative) short.  The LPs' own
+    # feasibility tolerance (1e-7) bounds the agreement: with two contacts 1e-7 rad apart (the third
+    # example) the support values, and so epsilon, are 7e-8 off the exact hull's either way (up to
+    # 2e-7 relative over 300 random cases with such near-duplicate pairs)
+    assert eps.epsilon == pytest.approx(closed_form_epsilon(W, f), rel=1e-6, abs=1e-9)
 
 
 @settings(max_examples=6, deadline=None)
