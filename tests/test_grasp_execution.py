@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ import pytest
 from reference import MODELS, SCENARIOS
 
 from octocosim.cli import main
+from octocosim.grasp.grasp_schedule import GraspSchedule
 from octocosim.files.scenario import load_scenario
 from octocosim.run.grasp_run import _plan, base_motor_force, resolve_grasp_settings, trial_settings
 from octocosim.run.grasp_trial import hold_test, table_hold
@@ -102,6 +104,42 @@ def test_a_wrap_off_the_papers_placement_holds_the_disc_still(tmp_path):
     # the integral acted on the disc's motion (both translations; a turn only through the facets of its
     # polygon), not on the 30 joints' errors alike
     assert 2 <= h.object_freedoms <= 3
+
+
+def test_the_close_stops_the_loaded_joints_and_the_next_one_where_they_are():
+    g = SimpleNamespace(stiffness=np.full(4, 10.0), torque_limit=np.full(4, 10.0))
+    s = GraspSchedule(np.zeros(4), np.ones(4), 1.0, 0.5, 10.0, g, 0.01, q_pre=np.full(4, 0.5), close_time=1.0,
+                      stop_torque=0.1)
+    s.step(0.5, np.zeros(4), errors=np.ones(4))       # the move to the pre-grasp does not stop
+    assert not s.stopped.any()
+    q = np.array([0.61, 0.62, 0.63, 0.64])
+    ref, qd, _ = s.step(1.5, q, errors=np.array([0.5, 0.2, 0.05, 0.0]))   # joints 1-2 loaded
+    assert s.stopped.tolist() == [True, True, True, False]
+    assert ref[:3].tolist() == q[:3].tolist() and qd[:3].tolist() == [0.0] * 3
+    assert ref[3] == pytest.approx(0.75) and qd[3] > 0       # halfway along the close's minimum-jerk move
+    ref = s.step(1.7, q + 0.01, errors=np.array([0.5, 0.0, 0.0, 0.0]))[0]
+    assert ref[:3].tolist() == q[:3].tolist()                # stopped joints stay where they stopped
+    settle = s.step(2.2, q, errors=np.zeros(4))[0]
+    assert settle.tolist() == [*q[:3].tolist(), 1.0]
+
+
+@pytest.mark.parametrize("stop_force", [0.3, 0.0], ids=["the close stops on contact", "the springs yield"])
+def test_a_wrap_planned_inside_the_object_closes_without_pushing_it(stop_force):
+    """A grasp planned on the true square shrunk by 4 mm, as a model that lies inside the object at a face
+    plans it: closed without stopping, the links meet the square early and press on by their springs (the
+    hold's stiffening raises that to a push): 1.7 mm and 0.038 rad measured.  Stopping each loaded joint
+    and the next one where it is (grasp.stop_force, off by default), it moved 0.3 mm and 0.002 rad."""
+    scene = _scene("cuboid_30link.yaml", object=str(MODELS / "square_200g.yaml"), object_pose=list(SQUARE_POSE))
+    settings = resolve_grasp_settings(scene).model_copy(update={"stop_force": stop_force})
+    truth = scene.object_spec.polygon(SQUARE_POSE)
+    shape = truth.buffer(-0.004, join_style=2)
+    plan = _plan(scene, "model", shape, truth, float(scene.object_spec.contact.mu), settings, [math.pi / 2])
+    h = hold_test(scene, plan.q_reference, SQUARE_POSE, math.pi / 2, 0.01, 0.002, trial_settings(scene, settings, plan),
+                  q_pre=plan.q_pre, preload=plan.preload, polygon=plan.polygon)
+    if stop_force > 0:
+        assert h.stopped_joints > 0 and h.grip_offset < 0.6e-3 and h.grip_turn < 0.008
+    else:
+        assert h.stopped_joints == 0 and (h.grip_offset > 1e-3 or h.grip_turn > 0.02)
 
 
 # the square where the placement study's 30-link run (seed 2031, evidence model, fixed schedule) left it

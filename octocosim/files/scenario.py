@@ -309,6 +309,11 @@ class GraspConfig(_Strict):
         0.5, gt=0.0, le=1.0, description="the preload's internal forces use at most this fraction of each planned "
                                          "contact's friction cone (no preload where none fits): a squeeze at the "
                                          "cone's edge slides the object by itself")
+    stop_force: NonNegativeFloat = Field(
+        0.0, le=100.0, description="the close stops a joint, those nearer the base and the next one where they are, "
+                                   "once its estimated external torque passes this force times the joint's distance "
+                                   "to the shape planned on, N (0: it never stops, and the links yield by their "
+                                   "springs; off by default: measured, it let most model grasps hold less)")
     settle_time: PositiveFloat = Field(1.0, le=100.0, description="hold of the grasp before the disturbance, s")
     hold_frequency: PositiveFloat = Field(25.0, le=200.0, description="natural frequency of every joint's "
                                           "impedance while grasping, rad/s")

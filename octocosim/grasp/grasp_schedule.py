@@ -17,7 +17,16 @@ in place of the Octograsp sequence:
    joint spring (the impedance law is what makes a link yield to a
    contact).  Such a geometric squeeze presses unevenly, by each link's
    stiffness (2 mm pushed the cuboid 41 mm), so by default the preload
-   below does the squeezing.
+   below does the squeezing.  With a *stop torque*, the close also stops
+   on contact, as the Octograsp's sweeps do: when a joint's estimated
+   external torque (the grasp's momentum observer, the detector's errors
+   here) passes its threshold, that joint and every joint nearer the base
+   stop where they are, and the links beyond close on.  A link
+   that meets the object before its planned place then rests on it instead
+   of pressing on by its spring's deflection, which stiffening for the hold
+   would turn into a push.  (Off by default in ``octocosim grasp``: the
+   stopped wraps are looser than planned and, measured, most of them held
+   less.)
 2. **Settle**: the reference is held until the arm and the object are at
    rest, while an optional *preload* -- the joint torques of the largest
    internal squeeze of the planned contacts
@@ -49,7 +58,7 @@ import numpy as np
 from .hold_integral import hold_integral_gain
 from .sequence import Phase
 
-__all__ = ["GraspSchedule", "hold_gains", "minimum_jerk"]
+__all__ = ["GraspSchedule", "hold_gains", "minimum_jerk", "stop_torques"]
 
 
 def minimum_jerk(s: float) -> tuple[float, float, float]:
@@ -112,6 +121,42 @@ def hold_gains(arm, q, base, frequency: float = 25.0, damping_ratio: float = 1.0
     return ImpedanceGains(K, B, free, base.torque_kp, base.torque_ki, base.torque_kd, base.torque_limit)
 
 
+def stop_torques(arm, q, polygon, force: float) -> np.ndarray:
+    """Each joint's stop threshold for the close: the torque of `force` at the shape, N.m.
+
+    A contact force ``f`` on the object loads joint j by about ``f`` times the joint's distance to
+    the contact, so the lever is the joint's distance to `polygon` in the configuration `q` (at least
+    its own link's length); every joint then passes its threshold at about the same contact force.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+    q : array_like, shape (n,)
+        The wrap the arm closes onto, rad.
+    polygon : shapely Polygon or None
+        The shape it was planned on, where the arm believes it lies (None: the links' lengths).
+    force : float
+        ``grasp.stop_force``, N.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> from octocosim.physics.arm import example_arm
+    >>> arm = example_arm(3)                     # 0.1 m links along x
+    >>> stop_torques(arm, [0.0, 0.0, 0.0], box(0.25, 0.05, 0.35, 0.15), 0.5).round(4).tolist()
+    [0.1275, 0.0791, 0.05]
+    """
+    from shapely.geometry import Point
+
+    from ..physics.arm import arm_parameter
+
+    lever = np.asarray(arm_parameter(arm, "length"), float).copy()
+    if polygon is not None:
+        joints = np.asarray(arm.link_points(np.asarray(q, float)), float)[:-1]
+        lever = np.maximum(lever, [polygon.distance(Point(p)) for p in joints])
+    return float(force) * lever
+
+
 class GraspSchedule:
     """Approach, settle and hold references for the control loop (the sequence's interface).
 
@@ -145,6 +190,9 @@ class GraspSchedule:
     internal : float, optional
         Fraction of `hold_rate` for the joint errors outside the projector's range (default 1: every
         joint's error alike, and the projector is not evaluated).
+    stop_torque : array_like, shape (n,), optional
+        Per joint, the estimated external torque (the `errors` given to :meth:`step`) at which the
+        close stops that joint and those nearer the base, N.m; none by default (the close never stops).
 
     Attributes
     ----------
@@ -152,6 +200,8 @@ class GraspSchedule:
         The hold integral's joint gain, set when the hold begins.
     projector_rank : int
         The rank of the object-motion projector the gain was built on (``n`` for the plain integral).
+    stopped : ndarray of bool, shape (n,)
+        The joints the close stopped on contact.
 
     Examples
     --------
@@ -171,7 +221,7 @@ class GraspSchedule:
 
     def __init__(self, q_start, q_target, approach_time: float, settle_time: float, hold_rate: float, gains,
                  h: float, q_pre=None, close_time: float = 0.0, preload=None, projector=None,
-                 internal: float = 1.0):
+                 internal: float = 1.0, stop_torque=None):
         self.q_start = np.asarray(q_start, float).copy()
         self.q_target = np.asarray(q_target, float).copy()
         self.settle_time = float(settle_time)
@@ -194,6 +244,11 @@ class GraspSchedule:
         self.q_held = None
         self._ref = self.q_target.copy()
         self.stage = "approach"
+        self._stop = None if stop_torque is None else np.broadcast_to(np.asarray(stop_torque, float),
+                                                                      self.q_target.shape)
+        self._closing_from = self._moves[-1][0] if len(self._moves) > 1 else float("inf")
+        self.stopped = np.zeros(self.q_target.shape, bool)
+        self._goal = self.q_target.copy()   # q_target, but where the close stopped a joint
 
     @property
     def hold_start(self) -> float:
@@ -204,6 +259,17 @@ class GraspSchedule:
     def phase(self) -> Phase:
         """What the arm is doing, in the loop's terms (never a sweep: no detection runs)."""
         return Phase.STRAIGHTEN if self.stage == "approach" else Phase.SETTLE
+
+    def _stop_loaded(self, q, errors) -> None:
+        """Stop, where they are, the joints up to one beyond the last whose external torque passes its threshold."""
+        over = np.flatnonzero(np.abs(errors) > self._stop)
+        if over.size:
+            # a contact on link k loads every joint up to k, but joint k itself only by the contact's
+            # distance along its link: near that link's proximal end, hardly at all, so the joint beyond
+            # the last loaded one stops too.  Where the joint is, not where its reference had got to:
+            # the reference leads by the tracking lag, and a spring pulled on to it would push the object on
+            new = ~self.stopped & (np.arange(self.stopped.size) <= over[-1] + 1)
+            self._goal[new], self.stopped[new] = np.asarray(q, float)[new], True
 
     def step(self, t: float, q, errors=None):
         """References ``(q_ref, qd_ref, qdd_ref)`` at time `t` for the measured angles `q`.
@@ -217,17 +283,24 @@ class GraspSchedule:
         errors : ignored
             The detector's errors (the loop's interface).
         """
+        if self._stop is not None and errors is not None and self._closing_from <= t < self.approach_time:
+            self._stop_loaded(q, errors)
         if t < self.approach_time:
             t0, T, a, b_ = next(m for m in self._moves if t < m[0] + m[1])
             b, bd, bdd = minimum_jerk((t - t0) / T)
             d = b_ - a
-            return a + b * d, bd / T * d, bdd / T ** 2 * d
+            ref, qd_ref, qdd_ref = a + b * d, bd / T * d, bdd / T ** 2 * d
+            if self.stopped.any():
+                ref = np.where(self.stopped, self._goal, ref)
+                qd_ref, qdd_ref = np.where(self.stopped, 0.0, qd_ref), np.where(self.stopped, 0.0, qdd_ref)
+            return ref, qd_ref, qdd_ref
         if t < self.hold_start:
             self.stage = "settle"
             b = minimum_jerk(2.0 * (t - self.approach_time) / self.settle_time)[0]
-            return self.q_target + b * self._offset, self._zero, self._zero
+            return self._goal + b * self._offset, self._zero, self._zero
         if self.q_held is None:
             self.stage = "hold"
+            self._ref = self._goal.copy()
             self.q_held = np.array(q, float)
             n = self.q_held.size
             plain = self._projector is None or self.internal >= 1.0

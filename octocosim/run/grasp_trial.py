@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DisturbanceRamp", "HoldResult", "SolverSwitch", "StiffnessRamp", "NoDetection", "hold_test",
-           "table_hold"]
+__all__ = ["ContactTorques", "DisturbanceRamp", "HoldResult", "SolverSwitch", "StiffnessRamp", "NoDetection",
+           "hold_test", "table_hold"]
 
 
 class NoDetection:
@@ -59,6 +59,42 @@ class NoDetection:
         sweeping : bool
             Whether a sweep runs (never, in a grasp).
         """
+
+
+class ContactTorques(NoDetection):
+    """The detector signal of a grasp that stops on contact: the estimated external joint torques, N.m.
+
+    A momentum observer (:class:`~octocosim.controller.momentum_observer.MomentumObserver`), started
+    at the first period, where the straight arm touches nothing.
+
+    Parameters
+    ----------
+    arm : octocosim.physics.arm.Arm
+        The arm.
+    dt : float
+        Control period, s.
+    gain : float
+        Observer bandwidth, 1/s (``detection.observer_gain``).
+    """
+
+    def __init__(self, arm, dt: float, gain: float):
+        from ..controller.momentum_observer import MomentumObserver
+
+        self.observer = MomentumObserver(arm, dt, gain)
+        self._started = False
+
+    def measure(self, q, qd, tau):
+        """Update the observer; the estimated external joint torques, N.m.
+
+        Parameters
+        ----------
+        q, qd, tau : ndarray
+            The measured joint angles, rates and torques.
+        """
+        if not self._started:
+            self.observer.reset(q, qd, tau)
+            self._started = True
+        return self.observer.update(q, qd, tau)
 
 
 @dataclass
@@ -100,6 +136,8 @@ class HoldResult:
         How many of the object's motions the hold's integral singled out (the projector's rank: 3 for
         a wrap that sees translation and turn, fewer where the contacts cannot; the joint count when
         every joint's error is integrated alike).
+    stopped_joints : int
+        How many joints the close stopped on contact (``grasp.stop_force``).
     """
 
     direction: float
@@ -120,6 +158,7 @@ class HoldResult:
     drift_speed: float = 0.0
     drift_rate: float = 0.0
     object_freedoms: int = 0
+    stopped_joints: int = 0
 
     @property
     def contact_links(self) -> list[int]:
@@ -135,7 +174,7 @@ class HoldResult:
                 "contact_forces_N": self.contact_forces.tolist(), "sim_time_s": self.sim_time,
                 "wall_time_s": self.wall_time, "rhs_evaluations": self.rhs_evaluations,
                 "drift_speed_m_s": self.drift_speed, "drift_rate_rad_s": self.drift_rate,
-                "object_freedoms": self.object_freedoms}
+                "object_freedoms": self.object_freedoms, "stopped_joints": self.stopped_joints}
 
 
 class StiffnessRamp:
@@ -393,7 +432,7 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     HoldResult
     """
     from ..controller.impedance import JointImpedanceController
-    from ..grasp.grasp_schedule import GraspSchedule, hold_gains
+    from ..grasp.grasp_schedule import GraspSchedule, hold_gains, stop_torques
     from ..grasp.hold_integral import object_motion_projector
     from .loop import ControlLoop
 
@@ -413,9 +452,11 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
         if polygon is not None:
             def projector(q_held):
                 return object_motion_projector(scene.arm, q_held, polygon, gains.stiffness)
+        stop = stop_torques(scene.arm, q_target, polygon, settings.stop_force) if settings.stop_force > 0 else None
         schedule = GraspSchedule(q0, q_target, settings.approach_time, settings.settle_time, settings.hold_rate,
                                  gains, scene.h, q_pre=q_pre, close_time=settings.close_time,
-                                 preload=preload, projector=projector, internal=settings.hold_internal)
+                                 preload=preload, projector=projector, internal=settings.hold_internal,
+                                 stop_torque=stop)
         ramp = DisturbanceRamp(sim, scene.object_layout, schedule.hold_start, direction, rate, max_force,
                                settings.slip_distance, settings.slip_turn)
         stiffen = StiffnessRamp(ctrl, gains, settings.hold_frequency, schedule.approach_time, schedule.hold_start,
@@ -427,7 +468,9 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
             # settle on (sustained friction at many links, stiff on the rates)
             sim.method = "dopri5"
             observers.insert(0, SolverSwitch(sim, schedule.approach_time, "rosenbrock"))
-        loop = ControlLoop(sim, scene.arm_layout, ctrl, NoDetection(), schedule, observers, compiled=False)
+        signal = (NoDetection() if stop is None else
+                  ContactTorques(scene.arm, scene.h, scene.scenario.detection.observer_gain))
+        loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, schedule, observers, compiled=False)
         while not ramp.done:
             loop.period()
         start = ramp.start_pose
@@ -437,6 +480,6 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
                           ramp.forces if ramp.forces is not None else np.zeros((scene.n, 2)), start,
                           schedule.q_held.copy(), ramp.trace, sim.t, time.perf_counter() - wall,
                           float(stiffen.frequency), int(getattr(sim, "n_rhs", 0)), *ramp.drift,
-                          object_freedoms=schedule.projector_rank)
+                          object_freedoms=schedule.projector_rank, stopped_joints=int(schedule.stopped.sum()))
     finally:
         scene.free(sim)
