@@ -20,8 +20,8 @@ in place of the Octograsp sequence:
    below does the squeezing.  With a *stop torque*, the close also stops
    on contact, as the Octograsp's sweeps do: when a joint's estimated
    external torque (the grasp's momentum observer, the detector's errors
-   here) passes its threshold, that joint and every joint nearer the base
-   stop where they are, and the links beyond close on.  A link
+   here) passes its threshold, that joint, every joint nearer the base and
+   the next one stop where they are, and the links beyond close on.  A link
    that meets the object before its planned place then rests on it instead
    of pressing on by its spring's deflection, which stiffening for the hold
    would turn into a push.  (Off by default in ``octocosim grasp``: the
@@ -192,7 +192,8 @@ class GraspSchedule:
         joint's error alike, and the projector is not evaluated).
     stop_torque : array_like, shape (n,), optional
         Per joint, the estimated external torque (the `errors` given to :meth:`step`) at which the
-        close stops that joint and those nearer the base, N.m; none by default (the close never stops).
+        close stops that joint, those nearer the base and the next one, N.m; none by default (the close
+        never stops).
 
     Attributes
     ----------
@@ -280,8 +281,9 @@ class GraspSchedule:
             Time, s.
         q : ndarray, shape (n,)
             Measured joint angles, rad.
-        errors : ignored
-            The detector's errors (the loop's interface).
+        errors : ndarray, shape (n,), optional
+            The detector's errors (the loop's interface): with `stop_torque`, the estimated external
+            joint torques, N.m; ignored otherwise.
         """
         if self._stop is not None and errors is not None and self._closing_from <= t < self.approach_time:
             self._stop_loaded(q, errors)
