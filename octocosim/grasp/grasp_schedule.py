@@ -191,9 +191,9 @@ class GraspSchedule:
         Fraction of `hold_rate` for the joint errors outside the projector's range (default 1: every
         joint's error alike, and the projector is not evaluated).
     stop_torque : array_like, shape (n,), optional
-        Per joint, the estimated external torque (the `errors` given to :meth:`step`) at which the
-        close stops that joint, those nearer the base and the next one, N.m; none by default (the close
-        never stops).
+        Per joint, the magnitude of the estimated external torque (the `errors` given to :meth:`step`)
+        at which the close stops that joint, those nearer the base and the next one, N.m; none by
+        default (the close never stops).
 
     Attributes
     ----------
@@ -283,7 +283,7 @@ class GraspSchedule:
             Measured joint angles, rad.
         errors : ndarray, shape (n,), optional
             The detector's errors (the loop's interface): with `stop_torque`, the estimated external
-            joint torques, N.m; ignored otherwise.
+            joint torques or their negatives, N.m; ignored otherwise.
         """
         if self._stop is not None and errors is not None and self._closing_from <= t < self.approach_time:
             self._stop_loaded(q, errors)

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["ContactTorques", "DisturbanceRamp", "HoldResult", "SolverSwitch", "StiffnessRamp", "NoDetection",
-           "hold_test", "table_hold"]
+__all__ = ["DisturbanceRamp", "HoldResult", "SolverSwitch", "StiffnessRamp", "NoDetection", "hold_test",
+           "table_hold"]
 
 
 class NoDetection:
@@ -59,42 +59,6 @@ class NoDetection:
         sweeping : bool
             Whether a sweep runs (never, in a grasp).
         """
-
-
-class ContactTorques(NoDetection):
-    """The detector signal of a grasp that stops on contact: the estimated external joint torques, N.m.
-
-    A momentum observer (:class:`~octocosim.controller.momentum_observer.MomentumObserver`), started
-    at the first period, where the straight arm touches nothing.
-
-    Parameters
-    ----------
-    arm : octocosim.physics.arm.Arm
-        The arm.
-    dt : float
-        Control period, s.
-    gain : float
-        Observer bandwidth, 1/s (``detection.observer_gain``).
-    """
-
-    def __init__(self, arm, dt: float, gain: float):
-        from ..controller.momentum_observer import MomentumObserver
-
-        self.observer = MomentumObserver(arm, dt, gain)
-        self._started = False
-
-    def measure(self, q, qd, tau):
-        """Update the observer; the estimated external joint torques, N.m.
-
-        Parameters
-        ----------
-        q, qd, tau : ndarray
-            The measured joint angles, rates and torques.
-        """
-        if not self._started:
-            self.observer.reset(q, qd, tau)
-            self._started = True
-        return self.observer.update(q, qd, tau)
 
 
 @dataclass
@@ -432,6 +396,7 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
     HoldResult
     """
     from ..controller.impedance import JointImpedanceController
+    from ..grasp.detection import ObserverSignal
     from ..grasp.grasp_schedule import GraspSchedule, hold_gains, stop_torques
     from ..grasp.hold_integral import object_motion_projector
     from .loop import ControlLoop
@@ -468,8 +433,10 @@ def hold_test(scene, q_target, object_pose, direction: float, rate: float, max_f
             # settle on (sustained friction at many links, stiff on the rates)
             sim.method = "dopri5"
             observers.insert(0, SolverSwitch(sim, schedule.approach_time, "rosenbrock"))
+        # with a stop, the momentum observer's errors: minus the external joint torques (it starts at the
+        # first period, where the straight arm touches nothing, and no sweep ever restarts it)
         signal = (NoDetection() if stop is None else
-                  ContactTorques(scene.arm, scene.h, scene.scenario.detection.observer_gain))
+                  ObserverSignal(scene.arm, scene.h, scene.scenario.detection.observer_gain))
         loop = ControlLoop(sim, scene.arm_layout, ctrl, signal, schedule, observers, compiled=False)
         while not ramp.done:
             loop.period()
